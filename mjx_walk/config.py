@@ -1,0 +1,152 @@
+"""Typed settings of a run: robot, physics, controller gains, scenario, output.
+
+TOML files in ``configs/`` fill these dataclasses through :mod:`mjx_walk.configio` (strict:
+unknown keys, wrong types and impossible values are refused with the key's name).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Literal
+
+from mjx_walk.control.params import ControllerConfig
+from mjx_walk.robot import PhysicsParams, RobotParams
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Physics step, control period and solver options."""
+
+    timestep: float = 0.001  # physics step, s
+    control_dt: float = 0.001  # control period, s (paper's planner: 1 kHz)
+    solver: Literal["newton", "cg"] = "newton"
+    iterations: int = 2
+    ls_iterations: int = 4
+    integrator: Literal["implicitfast", "euler"] = "implicitfast"
+    cone: Literal["pyramidal", "elliptic"] = "pyramidal"
+    contact_solref: tuple[float, ...] = (0.01, 1.0)
+    planar: bool = False  # hold the base to the sagittal plane (a first rung before lateral balance)
+
+    def validate(self) -> None:
+        """Refuse physics settings that cannot run."""
+        if self.timestep <= 0:
+            raise ValueError("timestep must be > 0")
+        if self.control_dt < self.timestep:
+            raise ValueError("control_dt must be >= timestep (physics step no longer than control period)")
+        ratio = self.control_dt / self.timestep
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(f"control_dt ({self.control_dt}) must be a whole multiple of timestep ({self.timestep})")
+        if self.iterations < 1 or self.ls_iterations < 1:
+            raise ValueError("iterations and ls_iterations must be >= 1")
+        if len(self.contact_solref) != 2 or self.contact_solref[0] <= 0:
+            raise ValueError("contact_solref must be [timeconst > 0, dampratio]")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return int(round(self.control_dt / self.timestep))
+
+    def physics(self) -> PhysicsParams:
+        """The solver options as the robot builder takes them."""
+        return PhysicsParams(timestep=self.timestep, solver=self.solver, iterations=self.iterations,
+                             ls_iterations=self.ls_iterations, integrator=self.integrator,
+                             cone=self.cone, contact_solref=tuple(self.contact_solref))
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    """One external push on the torso: start time (s), duration (s), force (N) in world X/Y."""
+
+    time: float = -1.0  # < 0: no push
+    duration: float = 0.1
+    force_x: float = 0.0  # lateral (to the robot's right), N
+    force_y: float = 0.0  # forward, N
+
+    def validate(self) -> None:
+        """Refuse a push of negative duration."""
+        if self.duration <= 0:
+            raise ValueError("duration must be > 0")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """What the walkers are asked to do, and for how long."""
+
+    duration: float = 5.0  # simulated time, s
+    # Target speed profile: (time s, speed m/s) knots, linear between, held after the last.
+    speed_profile: tuple[tuple[float, ...], ...] = ((0.0, 0.5),)
+    steady_start: float = -1.0  # start of the steady window for error metrics, s (< 0: last knot)
+    walkers: int = 4
+    seed: int = 0
+    init_noise: float = 0.0  # std of initial joint-angle noise, rad
+    init_speed: float = 0.4  # forward speed given at t = 0 (the "manual start"), m/s
+    push: PushConfig = field(default_factory=PushConfig)
+
+    def validate(self) -> None:
+        """Refuse impossible durations, batch sizes and speed profiles."""
+        if self.duration <= 0:
+            raise ValueError("duration must be > 0")
+        if self.walkers < 1:
+            raise ValueError("walkers must be >= 1")
+        if self.init_noise < 0:
+            raise ValueError("init_noise must be >= 0")
+        if not self.speed_profile:
+            raise ValueError("speed_profile needs at least one (time, speed) knot")
+        last = -1.0
+        for k in self.speed_profile:
+            if len(k) != 2:
+                raise ValueError(f"speed_profile knot {list(k)} must be [time, speed]")
+            if k[0] <= last and last >= 0:
+                raise ValueError("speed_profile times must increase")
+            if k[1] < 0 or k[1] > 3.0:
+                raise ValueError(f"target speed {k[1]} m/s out of range [0, 3]")
+            last = k[0]
+
+    @property
+    def steady_window_start(self) -> float:
+        """Start of the steady window, s."""
+        return self.steady_start if self.steady_start >= 0 else self.speed_profile[-1][0]
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """What is recorded."""
+
+    record: int = 0  # number of walkers (the first ones) whose trajectory is recorded
+    record_hz: float = 60.0  # trajectory decimation, Hz
+
+    def validate(self) -> None:
+        """Refuse negative record counts."""
+        if self.record < 0:
+            raise ValueError("record must be >= 0")
+        if self.record_hz <= 0:
+            raise ValueError("record_hz must be > 0")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole run."""
+
+    robot: RobotParams = field(default_factory=RobotParams)
+    sim: SimConfig = field(default_factory=SimConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+    def validate(self) -> None:
+        """Cross-section checks."""
+        if self.output.record > self.scenario.walkers:
+            raise ValueError("output.record cannot exceed scenario.walkers")
+
+
+def load(path=None, overrides=()) -> Config:
+    """Load a TOML config with ``--set`` overrides (raises ``configio.ConfigError``)."""
+    from mjx_walk import configio
+
+    return configio.load_config(Config, path, overrides)
+
+
+def replace(cfg: Config, **sections) -> Config:
+    """Shallow replace of whole sections."""
+    return dataclasses.replace(cfg, **sections)

@@ -1,0 +1,1 @@
+"""The paper's walking controller as pure JAX laws (no imports from the edges)."""

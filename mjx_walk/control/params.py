@@ -1,0 +1,85 @@
+"""All controller gains in one frozen dataclass that is also a JAX pytree (gains are traced data).
+
+SI units throughout: N, m, s, rad. The laws and the reasons for each default are written down in
+``docs/controller.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains of every law; each field is a scalar that a sweep may batch."""
+
+    # Ground push, eq. (2)-(6): f(i) = f(i-1) + (k1+k2) e(i-1) - k2 e(i-2).
+    k1: float = 150.0  # N per (m/s), = k_p
+    k2: float = 30.0  # N per (m/s), = k_d / T
+    f_init: float = 80.0  # f(0), N
+    f_min: float = 0.0  # lower bound of the push magnitude, N
+    push_max_time: float = 0.12  # longest push in one double support, s
+    push_end_tar: float = 0.10  # stop pushing when TAR over the leading heel exceeds this, rad
+    # Torso orientation, eq. (14)-(18).
+    kp_torso: float = 400.0  # N m/rad
+    kd_torso: float = 40.0  # N m s/rad
+    k_vf: float = 1.5  # virtual force field multiple of gravity (>= 1)
+    torso_pitch: float = 0.03  # desired forward lean of the torso, rad
+    # Pelvis orientation at the stance hip, eq. (19)-(22).
+    kp_pelvis: float = 500.0  # N m/rad
+    kd_pelvis: float = 50.0  # N m s/rad
+    # Knee held fixed in stance and push.
+    knee_stance: float = 0.05  # rad
+    kp_knee: float = 600.0  # N m/rad
+    kd_knee: float = 20.0  # N m s/rad
+    # Swing leg as a function of TAR (ours, see docs/controller.md).
+    kp_swing: float = 300.0  # N m/rad
+    kd_swing: float = 15.0  # N m s/rad
+    swing_height: float = 0.06  # foot clearance at mid swing, m
+    step_length0: float = 0.20  # step length at zero speed, m
+    step_length_gain: float = 0.22  # extra step length per m/s of average speed, s
+    k_speed_place: float = 0.10  # landing shift per m/s of speed above target, s
+    tar_land: float = 0.20  # TAR at which the swing foot reaches its landing point, rad
+    # Lateral balance (ours): landing at the capture point plus a step width.
+    step_width: float = 0.07  # lateral landing offset from the capture point, m
+    k_capture: float = 1.0  # multiple of the LIP capture-point offset v*sqrt(h/g)
+    k_roll_place: float = 0.3  # landing shift per rad of pelvis roll, m/rad
+    # Stance ankle: pitch near passive, roll regulates the centre of pressure.
+    kp_ankle: float = 20.0  # N m/rad (foot flat tendency)
+    kd_ankle: float = 1.0  # N m s/rad
+    k_cop_roll: float = 40.0  # N m per rad of torso roll
+    kd_cop_roll: float = 4.0  # N m s/rad
+    # Arms: swing opposite to the legs.
+    kp_arm: float = 40.0  # N m/rad
+    kd_arm: float = 2.0  # N m s/rad
+    arm_swing: float = 0.5  # arm pitch per rad of opposite hip pitch
+    # Phase-machine thresholds.
+    f_contact: float = 30.0  # foot loaded above this normal force, N
+    f_liftoff: float = 10.0  # foot unloaded below this, N
+    lip_max_time: float = 0.05  # longest landing-impact phase, s
+    min_swing_time: float = 0.15  # touchdown not accepted before this, s
+
+    def validate(self) -> None:
+        """Refuse gains that cannot make sense."""
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name in ("torso_pitch",):
+                continue
+            if v < 0:
+                raise ValueError(f"{f.name} must be >= 0, got {v}")
+        if self.k_vf < 1.0:
+            raise ValueError(f"k_vf must be >= 1 (the paper's k_vf >= 1), got {self.k_vf}")
+        if self.f_liftoff >= self.f_contact:
+            raise ValueError("f_liftoff must be below f_contact (hysteresis)")
+
+
+jax.tree_util.register_dataclass(ControllerConfig)
+
+
+def to_params(cfg: ControllerConfig) -> ControllerConfig:
+    """Same dataclass with every gain as a float32 array (traced when jitted)."""
+    return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), cfg)

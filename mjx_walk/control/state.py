@@ -1,0 +1,48 @@
+"""The controller's own state: phase, stance side, step index and per-step memory."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from mjx_walk.tree import pytree
+
+# Phases of the hybrid machine (paper III-B, Fig. 2).
+SSP_HEEL, SSP_TOE, LIP, DSP = 0, 1, 2, 3
+PHASE_NAMES = ("ssp_heel", "ssp_toe", "lip", "dsp")
+
+
+@pytree
+class ControllerState:
+    """Per-walker controller memory (all arrays; SI units)."""
+
+    phase: jax.Array  # int32, one of SSP_HEEL, SSP_TOE, LIP, DSP
+    stance: jax.Array  # int32, 0 left / 1 right: support leg in SSP, leading leg in LIP/DSP
+    step: jax.Array  # int32, step index i (touchdowns so far)
+    t_phase: jax.Array  # time the current phase began, s
+    t_step: jax.Array  # time of the last touchdown, s
+    y_step: jax.Array  # torso mass-centre Y at the last touchdown, m
+    pushing: jax.Array  # bool, trailing leg pushing (DSP)
+    f_push: jax.Array  # f(i), desired push magnitude of this step, N
+    e1: jax.Array  # v_d(i-1) - v_a(i-1), m/s
+    e2: jax.Array  # v_d(i-2) - v_a(i-2), m/s
+    v_avg: jax.Array  # v_a of the last finished step, m/s
+    vd_sum: jax.Array  # integral of target speed over this step, m
+    vd_step: jax.Array  # v_d of the last finished step (mean target over it), m/s
+    step_length: jax.Array  # last step length, m
+    cap_active: jax.Array  # bool, eq. (5) cap limited f(i) this step
+    lip_peak: jax.Array  # peak leading-foot force in the landing impact, N
+    swing_tar0: jax.Array  # TAR at the start of the swing, rad
+    swing_p0: jax.Array  # (3,) swing ankle position at the start of the swing, m
+    new_step: jax.Array  # bool, a touchdown happened this tick
+
+
+def initial_state(f_init, t0=0.0, stance=0) -> ControllerState:
+    """Start in single support on ``stance`` (0 left), swing about to begin."""
+    z = jnp.zeros((), jnp.float32)
+    return ControllerState(
+        phase=jnp.asarray(SSP_HEEL, jnp.int32), stance=jnp.asarray(stance, jnp.int32),
+        step=jnp.asarray(0, jnp.int32), t_phase=z + t0, t_step=z + t0, y_step=z,
+        pushing=jnp.asarray(False), f_push=jnp.asarray(f_init, jnp.float32), e1=z, e2=z,
+        v_avg=z, vd_sum=z, vd_step=z, step_length=z, cap_active=jnp.asarray(False), lip_peak=z,
+        swing_tar0=z, swing_p0=jnp.zeros(3, jnp.float32), new_step=jnp.asarray(False),
+    )

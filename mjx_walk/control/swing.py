@@ -1,0 +1,75 @@
+"""Swing leg, landing point, step length and lateral balance: the laws the paper leaves to ref. [9].
+
+Our own designs (docs/controller.md gives the reasoning); TAR is the phase variable throughout.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+G = 9.81
+
+
+def tar(torso_com, heel):
+    """Tilting angle of the robot: sagittal angle of heel -> torso mass centre from vertical, rad (IV-A)."""
+    d = torso_com - heel
+    return jnp.arctan2(d[1], d[2])
+
+
+def step_length(v_avg, l0, gain):
+    """Step length from the average speed, predetermined linear law L = l0 + gain * v (m)."""
+    return jnp.clip(l0 + gain * v_avg, 0.05, 0.8)
+
+
+def landing_tar(length, height):
+    """TAR at which the swing foot lands for a symmetric stance of step ``length`` (rad)."""
+    return jnp.arctan2(0.5 * length, height)
+
+
+def swing_progress(tar_now, tar0, tar_land):
+    """Swing phase s in [0, 1] as a function of TAR."""
+    return jnp.clip((tar_now - tar0) / jnp.maximum(tar_land - tar0, 0.05), 0.0, 1.0)
+
+
+def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p):
+    """Sagittal and lateral landing target of the swing ankle (world X, Y), m.
+
+    Y: half a step ahead of the torso mass centre, shifted by the speed error (Raibert-like).
+    X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width to the swing
+    side, plus a shift along the pelvis roll read by the orientation sensor.
+    """
+    h = jnp.maximum(com[2], 0.3)
+    y = com[1] + 0.5 * length + p.k_speed_place * (v - v_target)
+    x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * p.step_width
+         - p.k_roll_place * roll)
+    return x, y
+
+
+def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance):
+    """Swing ankle target along the TAR phase s: smooth in X/Y, a sine arch in Z, then down (m)."""
+    w = s * s * (3.0 - 2.0 * s)  # smoothstep
+    x = p0[0] + (x_land - p0[0]) * w
+    y = p0[1] + (y_land - p0[1]) * w
+    arch = jnp.sin(jnp.pi * (0.2 + 0.8 * s))
+    z = jnp.where(s < 1.0, ground_z + ankle_height + clearance * arch, ground_z + ankle_height - 0.01)
+    return jnp.stack([x, y, z])
+
+
+def leg_ik(d_hip_ankle, l1, l2):
+    """Hip roll, hip pitch, knee flexion that put the ankle at ``d`` from the hip (pelvis frame), rad."""
+    dx, dy, dz = d_hip_ankle[0], d_hip_ankle[1], d_hip_ankle[2]
+    roll = jnp.arctan2(dx, -dz)
+    r = jnp.sqrt(dx**2 + dz**2)
+    dist = jnp.clip(jnp.sqrt(dy**2 + r**2), 0.1, l1 + l2 - 1e-3)
+    cos_in = jnp.clip((l1**2 + l2**2 - dist**2) / (2 * l1 * l2), -1.0, 1.0)
+    knee = jnp.pi - jnp.arccos(cos_in)
+    alpha = jnp.arccos(jnp.clip((l1**2 + dist**2 - l2**2) / (2 * l1 * dist), -1.0, 1.0))
+    pitch = jnp.arctan2(dy, r) + alpha
+    return roll, pitch, knee
+
+
+def cop_roll_torque(roll, roll_rate, normal_force, half_width, k, kd):
+    """Stance ankle-roll torque that moves the COP against the torso roll, saturated to the foot (N m)."""
+    tau = k * roll + kd * roll_rate
+    lim = 0.8 * jnp.maximum(normal_force, 0.0) * half_width
+    return jnp.clip(tau, -lim, lim)

@@ -1,0 +1,321 @@
+"""Batched rollouts: one jitted segment function; ``lax.scan`` over control ticks, MJX substeps
+inside a tick, one ``vmap`` over walkers. Metrics accumulate online (O(walkers) memory); a
+decimated trajectory is captured only for the first ``record`` walkers.
+
+The host loop in :meth:`Engine.run` only strings segments together (for progress reports); it
+never reads values inside a segment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from typing import Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+from mjx_walk.tree import pytree
+
+from mjx_walk import metrics, robot
+from mjx_walk.config import Config
+from mjx_walk.control.controller import ControlOutput, control_step
+from mjx_walk.control.params import ControllerConfig, to_params
+from mjx_walk.control.state import ControllerState, initial_state
+from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
+
+MAX_KNOTS = 16  # speed-profile knots per walker (padded)
+
+
+def enable_compilation_cache(path: str | None = None) -> str:
+    """Turn on JAX's persistent compilation cache (default under the user's cache directory)."""
+    path = path or os.environ.get("MJX_WALK_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "mjx_walk", "jax")
+    os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    return path
+
+
+@pytree
+class WalkerParams:
+    """Everything that may differ between walkers (batched along axis 0; traced data)."""
+
+    ctrl: ControllerConfig
+    speed_t: jax.Array  # (MAX_KNOTS,) knot times, s
+    speed_v: jax.Array  # (MAX_KNOTS,) knot speeds, m/s
+    steady_start: jax.Array  # s
+    push_t: jax.Array  # s (< 0: none)
+    push_dur: jax.Array  # s
+    push_f: jax.Array  # (3,) N, world
+    init_noise: jax.Array  # rad
+    init_speed: jax.Array  # m/s
+    seed: jax.Array  # uint32
+
+
+@pytree
+class WalkerState:
+    """One walker's whole state."""
+
+    data: mjx.Data
+    ctrl: ControllerState
+    acc: metrics.MetricAcc
+    tick: jax.Array  # int32
+
+
+@pytree
+class Frame:
+    """One recorded frame of a walker (decimated trajectory)."""
+
+    t: jax.Array
+    qpos: jax.Array
+    xpos: jax.Array  # (nbody, 3)
+    xquat: jax.Array  # (nbody, 4) wxyz
+    phase: jax.Array
+    stance: jax.Array
+    step: jax.Array
+    v_target: jax.Array
+    v_torso: jax.Array  # forward speed of the torso mass centre, m/s
+    v_step: jax.Array  # last per-step average speed, m/s
+    step_length: jax.Array
+    f_step: jax.Array  # f(i), N
+    heel_force: jax.Array  # (2,)
+    toe_force: jax.Array  # (2,)
+    foot_force: jax.Array  # (2, 3)
+    cop: jax.Array  # (2, 3)
+    torso_com: jax.Array  # (3,)
+    out: ControlOutput
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What a run returns on the host."""
+
+    state: WalkerState
+    frames: Frame | None  # leaves shaped (n_frames, record, ...)
+    rows: list[dict]
+    wall_s: float
+    compile_s: float
+    ticks: int
+
+
+def interp_speed(t, knots_t, knots_v):
+    """Target speed at time t from padded knots (linear, held after the last), m/s."""
+    return jnp.interp(t, knots_t, knots_v)
+
+
+def _pad_knots(profile):
+    pts = [tuple(map(float, k)) for k in profile]
+    if len(pts) > MAX_KNOTS:
+        raise ValueError(f"speed_profile has {len(pts)} knots; at most {MAX_KNOTS}")
+    last = pts[-1]
+    pts += [(last[0] + 1.0 + i, last[1]) for i in range(MAX_KNOTS - len(pts))]
+    arr = np.array(pts, np.float32)
+    return arr[:, 0], arr[:, 1]
+
+
+class Engine:
+    """The robot in MJX plus the controller, ready to roll out batches of walkers."""
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.mj_model = robot.build_model(cfg.robot, cfg.sim.physics())
+        self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        self.mx = mjx.put_model(self.mj_model, impl="jax")
+        self.idx: RobotIndex = build_index(self.mj_model)
+        self.ctrl_dt = cfg.sim.control_dt
+        self.substeps = cfg.sim.substeps
+        self.planar = cfg.sim.planar
+        self._segment_cache = {}
+        self._compiled = {}
+        self.compile_count = 0  # segment compilations so far (one per batch shape)
+
+    # ----------------------------------------------------------------- parameters
+    def params_from_config(self, cfg: Config, walker: int = 0) -> WalkerParams:
+        """One walker's parameter pytree from a config (seed offset by ``walker``)."""
+        kt, kv = _pad_knots(cfg.scenario.speed_profile)
+        sc = cfg.scenario
+        return WalkerParams(
+            ctrl=to_params(cfg.controller),
+            speed_t=jnp.asarray(kt), speed_v=jnp.asarray(kv),
+            steady_start=jnp.float32(sc.steady_window_start),
+            push_t=jnp.float32(sc.push.time), push_dur=jnp.float32(sc.push.duration),
+            push_f=jnp.array([sc.push.force_x, sc.push.force_y, 0.0], jnp.float32),
+            init_noise=jnp.float32(sc.init_noise), init_speed=jnp.float32(sc.init_speed),
+            seed=jnp.uint32(sc.seed + walker),
+        )
+
+    @staticmethod
+    def stack(params: Sequence[WalkerParams]) -> WalkerParams:
+        """Batch a list of per-walker params along a new leading axis."""
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *params)
+
+    def batch_params(self, cfg: Config, walkers: int | None = None) -> WalkerParams:
+        """``walkers`` copies of one config's params with seeds seed, seed+1, ..."""
+        n = walkers or cfg.scenario.walkers
+        return self.stack([self.params_from_config(cfg, i) for i in range(n)])
+
+    # ----------------------------------------------------------------- one walker
+    def _init_one(self, p: WalkerParams) -> WalkerState:
+        m = self.mj_model
+        qpos = jnp.asarray(robot.standing_qpos(self.cfg.robot), jnp.float32)
+        knee = jnp.asarray(self.idx.joint_qadr[self.idx.knee])
+        hip_p = jnp.asarray(self.idx.joint_qadr[self.idx.hip[:, 2]])
+        ank_p = jnp.asarray(self.idx.joint_qadr[self.idx.ankle_pitch])
+        k = p.ctrl.knee_stance
+        qpos = qpos.at[knee].set(k).at[hip_p].set(0.5 * k).at[ank_p].set(0.5 * k)
+        l1, l2 = self.cfg.robot.thigh_length, self.cfg.robot.calf_length
+        drop = (l1 + l2) - jnp.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * jnp.cos(k))
+        qpos = qpos.at[2].add(-drop)
+        key = jax.random.PRNGKey(p.seed)
+        noise = jax.random.normal(key, (len(self.idx.joint_qadr),)) * p.init_noise
+        qpos = qpos.at[jnp.asarray(self.idx.joint_qadr)].add(noise)
+        qvel = jnp.zeros(m.nv, jnp.float32).at[1].set(p.init_speed)
+        d = mjx.make_data(self.mx, impl="jax").replace(qpos=qpos, qvel=qvel)
+        d = mjx.forward(self.mx, d)
+        cst = initial_state(p.ctrl.f_init)
+        s = read_sensors(self.idx, self.mx, d)
+        other = 1 - cst.stance
+        cst = cst.replace(y_step=s.torso_com[1],
+                          swing_p0=s.joint_anchor[jnp.asarray(self.idx.ankle_pitch)[other]],
+                          swing_tar0=jnp.arctan2(s.torso_com[1] - s.heel_pos[0][1],
+                                                 s.torso_com[2] - s.heel_pos[0][2]),
+                          v_avg=p.init_speed)
+        return WalkerState(data=d, ctrl=cst, acc=metrics.init_acc(s.torso_com[1]),
+                           tick=jnp.asarray(0, jnp.int32))
+
+    def _project_planar(self, d: mjx.Data) -> mjx.Data:
+        """Hold the base to the sagittal (Y-Z) plane: zero X, roll and yaw of the free joint."""
+        q = d.qpos
+        w, x = q[3], q[4]
+        n = jnp.sqrt(w * w + x * x)
+        q = q.at[0].set(0.0).at[3:7].set(jnp.stack([w / n, x / n, 0.0, 0.0]))
+        v = d.qvel.at[0].set(0.0).at[4].set(0.0).at[5].set(0.0)
+        return d.replace(qpos=q, qvel=v)
+
+    def _tick(self, p: WalkerParams, ws: WalkerState, t_end) -> tuple[WalkerState, tuple]:
+        d = ws.data
+        t = ws.tick.astype(jnp.float32) * self.ctrl_dt
+        s = read_sensors(self.idx, self.mx, d)
+        v_t = interp_speed(t, p.speed_t, p.speed_v)
+        out, cst = control_step(p.ctrl, ws.ctrl, s, t, v_t, self.idx, self.ctrl_dt,
+                                self.cfg.robot.thigh_length, self.cfg.robot.calf_length)
+        alive = ~ws.acc.fell & ~ws.acc.diverged
+        ctrl = jnp.where(alive, out.ctrl, 0.0)
+        in_push = (t >= p.push_t) & (t < p.push_t + p.push_dur) & (p.push_t >= 0)
+        xfrc = jnp.zeros((self.mj_model.nbody, 6)).at[self.idx.torso, :3].set(
+            jnp.where(in_push, p.push_f, 0.0))
+        d = d.replace(ctrl=ctrl, xfrc_applied=xfrc)
+        for _ in range(self.substeps):
+            d = mjx.step(self.mx, d)
+            if self.planar:
+                d = self._project_planar(d)
+        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+        up = s.torso_R[2, 2]
+        fallen = (s.torso_com[2] < 0.55 * self.idx.leg_length + 0.25) | (up < 0.5)
+        power = jnp.sum(jnp.maximum(ctrl * s.qd, 0.0))
+        acc = metrics.update_acc(
+            ws.acc, t=t, dt=self.ctrl_dt, new_step=cst.new_step & (t < t_end),
+            v_step=cst.v_avg, vd_step=cst.vd_step,
+            step_len=cst.step_length, capped=cst.cap_active, pushing=out.f_des > 0,
+            push_err=out.push_dir_err, f_lead=out.f_lead, power=power, y=s.torso_com[1],
+            fallen=fallen & (t < t_end), finite=finite, steady_start=p.steady_start)
+        ws = WalkerState(data=d, ctrl=cst, acc=acc, tick=ws.tick + 1)
+        return ws, (s, out, v_t)
+
+    def _frame(self, ws: WalkerState, s: Sensors, out: ControlOutput, v_t) -> Frame:
+        d = ws.data
+        return Frame(
+            t=ws.tick.astype(jnp.float32) * self.ctrl_dt, qpos=d.qpos, xpos=d.xpos, xquat=d.xquat,
+            phase=ws.ctrl.phase, stance=ws.ctrl.stance, step=ws.ctrl.step, v_target=v_t,
+            v_torso=s.torso_com_vel[1], v_step=ws.ctrl.v_avg, step_length=ws.ctrl.step_length,
+            f_step=ws.ctrl.f_push, heel_force=s.heel_force, toe_force=s.toe_force,
+            foot_force=s.foot_force, cop=s.cop, torso_com=s.torso_com, out=out)
+
+    # ----------------------------------------------------------------- batches
+    def init(self, params: WalkerParams) -> WalkerState:
+        """Initial states of a batch of walkers."""
+        if "init" not in self._segment_cache:
+            self._segment_cache["init"] = jax.jit(jax.vmap(self._init_one))
+        return self._segment_cache["init"](params)
+
+    def segment_fn(self, frames: int, decim: int, record: int) -> Callable:
+        """The jitted segment: ``frames * decim`` ticks for a batch; records ``record`` walkers."""
+        key = (frames, decim, record)
+        if key in self._segment_cache:
+            return self._segment_cache[key]
+        tick_b = jax.vmap(self._tick, in_axes=(0, 0, None))
+        frame_b = jax.vmap(self._frame)
+
+        def segment(params, ws, t_end):
+            def inner(ws, _):
+                ws, aux = tick_b(params, ws, t_end)
+                return ws, None
+
+            def outer(ws, _):
+                ws, _ = jax.lax.scan(inner, ws, None, length=decim - 1) if decim > 1 else (ws, None)
+                ws, (s, out, v_t) = tick_b(params, ws, t_end)
+                if record == 0:
+                    return ws, None
+                sel = lambda x: x[:record]
+                fr = frame_b(jax.tree.map(sel, ws), jax.tree.map(sel, s), jax.tree.map(sel, out),
+                             v_t[:record])
+                return ws, fr
+
+            return jax.lax.scan(outer, ws, None, length=frames)
+
+        fn = jax.jit(segment, donate_argnums=(1,))
+        self._segment_cache[key] = fn
+        return fn
+
+    def run(self, params: WalkerParams, duration: float, record: int = 0, record_hz: float = 60.0,
+            segment_s: float = 10.0, progress: Callable[[float, float, float], None] | None = None
+            ) -> RunResult:
+        """Roll out a batch for ``duration`` seconds; ``progress(sim_t, duration, wall_s)`` between segments."""
+        n_walkers = int(jax.tree.leaves(params)[0].shape[0])
+        if record > n_walkers:
+            raise ValueError(f"record={record} exceeds the batch of {n_walkers} walkers")
+        n_ticks = max(1, int(round(duration / self.ctrl_dt)))
+        decim = max(1, int(round(1.0 / (record_hz * self.ctrl_dt)))) if record else 1
+        if not record:
+            decim = min(n_ticks, 100)
+        seg_max = max(decim, int(round(segment_s / self.ctrl_dt)))
+        n_seg = math.ceil(n_ticks / seg_max)
+        frames = math.ceil(math.ceil(n_ticks / n_seg) / decim)
+        t0 = time.perf_counter()
+        ws = self.init(params)
+        fn = self.segment_fn(frames, decim, record)
+        t_end = jnp.float32(n_ticks * self.ctrl_dt)
+        ckey = (frames, decim, record, n_walkers)
+        compiled = self._compiled.get(ckey)
+        if compiled is None:
+            compiled = fn.lower(params, ws, t_end).compile()
+            self._compiled[ckey] = compiled
+            self.compile_count += 1
+        compile_s = time.perf_counter() - t0
+        out_frames = []
+        done = 0
+        for _ in range(n_seg):
+            ws, fr = compiled(params, ws, t_end)
+            done += frames * decim
+            if record:
+                out_frames.append(fr)
+            if progress is not None:
+                jax.block_until_ready(ws.tick)
+                progress(min(done, n_ticks) * self.ctrl_dt, n_ticks * self.ctrl_dt,
+                         time.perf_counter() - t0)
+        jax.block_until_ready(ws.tick)
+        wall = time.perf_counter() - t0
+        frames_all = None
+        if record:
+            frames_all = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *out_frames)
+            keep = frames_all.t <= n_ticks * self.ctrl_dt + 1e-6
+            frames_all = jax.tree.map(lambda x: x[keep[:, 0]], frames_all)
+        rows = metrics.summarize(ws.acc, self.idx.total_mass, self.ctrl_dt)
+        return RunResult(state=ws, frames=frames_all, rows=rows, wall_s=wall, compile_s=compile_s,
+                         ticks=n_ticks)

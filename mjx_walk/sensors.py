@@ -1,0 +1,179 @@
+"""What the controller may read, as one pytree, and the static indices behind it.
+
+Static indices (bodies, joints, contact slots) are resolved once from the ``MjModel`` into a
+:class:`RobotIndex` of numpy arrays; :func:`read_sensors` then gathers the readings from an
+``mjx.Data`` with pure JAX. The readings are those of a real robot's IMU, joint encoders and
+heel/toe force sensors, plus a base-state estimate (torso and pelvis pose and velocity, foot
+poses) that a real robot would get from kinematics and its IMU; here it is read exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+from mjx_walk.tree import pytree
+
+from mjx_walk.robot import SIDES, joint_names
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotIndex:
+    """Static ids and addresses resolved once from the ``MjModel`` (numpy, never traced)."""
+
+    joint_qadr: np.ndarray  # (21,) qpos address of each actuated joint
+    joint_dadr: np.ndarray  # (21,) qvel address
+    joint_id: np.ndarray  # (21,) joint id
+    torso: int
+    pelvis: int
+    thigh: np.ndarray  # (2,) body ids, [left, right]
+    foot: np.ndarray  # (2,)
+    heel_site: np.ndarray  # (2,)
+    toe_site: np.ndarray  # (2,)
+    sole_site: np.ndarray  # (2,)
+    contact_side: np.ndarray  # (ncon,) 0 left, 1 right
+    contact_is_toe: np.ndarray  # (ncon,) bool
+    ncon: int
+    total_mass: float
+    torso_mass: float  # torso body (head included), kg
+    upper_mass: float  # torso + arms, kg
+    pelvis_mass: float
+    leg_length: float  # hip joint to sole, straight, m
+    # Joint slots (positions in the 21-vector) by role.
+    waist: np.ndarray  # (3,) yaw, roll, pitch
+    hip: np.ndarray  # (2, 3) per side: yaw, roll, pitch
+    knee: np.ndarray  # (2,)
+    ankle_pitch: np.ndarray  # (2,)
+    ankle_roll: np.ndarray  # (2,)
+    shoulder: np.ndarray  # (2, 3)
+    ctrl_limit: np.ndarray  # (21,) torque limits, N m
+
+    def jname(self, i: int) -> str:
+        """Name of joint slot i."""
+        return joint_names()[i]
+
+
+def build_index(m: mujoco.MjModel) -> RobotIndex:
+    """Resolve every static index the engine and controller use."""
+    names = joint_names()
+    slot = {n: i for i, n in enumerate(names)}
+    jid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names])
+    body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)
+    site = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)
+    # MJX keeps one contact slot per possible floor-sphere pair, in geom order; read it once.
+    d = mujoco.MjData(m)
+    mx = mjx.put_model(m, impl="jax")
+    dx = mjx.make_data(mx, impl="jax")
+    dx = jax.jit(mjx.forward)(mx, dx.replace(qpos=jnp.asarray(m.key_qpos[0])))
+    geoms = np.asarray(dx._impl.contact.geom)[:, 1]
+    gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in geoms]
+    side = np.array([0 if g.startswith("left") else 1 for g in gnames])
+    is_toe = np.array(["_toe_" in g for g in gnames])
+    del d
+    arm_mass = sum(m.body_mass[body(f"{s}_arm")] for s in SIDES)
+    heel = m.site_pos[site("left_heel")]
+    leg = -(m.body_pos[body("left_calf")][2] + m.body_pos[body("left_foot")][2] + heel[2])
+    return RobotIndex(
+        joint_qadr=m.jnt_qposadr[jid].copy(), joint_dadr=m.jnt_dofadr[jid].copy(), joint_id=jid,
+        torso=body("torso"), pelvis=body("pelvis"),
+        thigh=np.array([body(f"{s}_thigh") for s in SIDES]),
+        foot=np.array([body(f"{s}_foot") for s in SIDES]),
+        heel_site=np.array([site(f"{s}_heel") for s in SIDES]),
+        toe_site=np.array([site(f"{s}_toe") for s in SIDES]),
+        sole_site=np.array([site(f"{s}_sole") for s in SIDES]),
+        contact_side=side, contact_is_toe=is_toe, ncon=len(side),
+        total_mass=float(m.body_mass.sum()), torso_mass=float(m.body_mass[body("torso")]),
+        upper_mass=float(m.body_mass[body("torso")] + arm_mass),
+        pelvis_mass=float(m.body_mass[body("pelvis")]), leg_length=float(leg),
+        waist=np.array([slot[n] for n in ("waist_yaw", "waist_roll", "waist_pitch")]),
+        hip=np.array([[slot[f"{s}_hip_{a}"] for a in ("yaw", "roll", "pitch")] for s in SIDES]),
+        knee=np.array([slot[f"{s}_knee"] for s in SIDES]),
+        ankle_pitch=np.array([slot[f"{s}_ankle_pitch"] for s in SIDES]),
+        ankle_roll=np.array([slot[f"{s}_ankle_roll"] for s in SIDES]),
+        shoulder=np.array([[slot[f"{s}_shoulder_{a}"] for a in ("yaw", "roll", "pitch")] for s in SIDES]),
+        ctrl_limit=m.actuator_ctrlrange[:, 1].copy(),
+    )
+
+
+@pytree
+class Sensors:
+    """Readings of one walker at one control tick (world = PCS axes; SI units)."""
+
+    q: jax.Array  # (21,) joint angles, rad
+    qd: jax.Array  # (21,) joint rates, rad/s
+    torso_R: jax.Array  # (3, 3) torso orientation (IMU)
+    torso_omega: jax.Array  # (3,) torso angular velocity, world axes, rad/s (IMU gyro)
+    torso_com: jax.Array  # (3,) torso mass centre O, m
+    torso_com_vel: jax.Array  # (3,) its velocity, m/s
+    upper_com: jax.Array  # (3,) mass centre of torso + arms, m
+    pelvis_R: jax.Array  # (3, 3)
+    pelvis_omega: jax.Array  # (3,) rad/s
+    pelvis_com: jax.Array  # (3,) pelvis mass centre P, m
+    waist_pos: jax.Array  # (3,) waist joint W, m
+    hip_pos: jax.Array  # (2, 3) hip joints H [left, right], m
+    com: jax.Array  # (3,) whole-robot mass centre, m
+    heel_pos: jax.Array  # (2, 3) heel line centres, m
+    toe_pos: jax.Array  # (2, 3) toe line centres, m
+    sole_pos: jax.Array  # (2, 3) sole centres, m
+    foot_R: jax.Array  # (2, 3, 3)
+    heel_force: jax.Array  # (2,) heel normal force, N
+    toe_force: jax.Array  # (2,) toe normal force, N
+    foot_force: jax.Array  # (2, 3) total contact force on each foot, world, N
+    cop: jax.Array  # (2, 3) centre of pressure of each foot, m
+    joint_axis: jax.Array  # (21, 3) joint axes, world
+    joint_anchor: jax.Array  # (21, 3) joint anchors, world, m
+
+
+def contact_forces_world(m: mjx.Model, d: mjx.Data, ncon: int) -> tuple[jax.Array, jax.Array]:
+    """Force (on the foot, world, N) and position of every contact slot."""
+    from mujoco.mjx._src import support
+
+    f = jnp.stack([support.contact_force(m, d, i, to_world_frame=True)[:3] for i in range(ncon)])
+    # The contact frame's normal points from geom1 (floor) to geom2 (foot sphere): the force on
+    # geom2 is +f. Slots that are not active have zero force already.
+    return f, d._impl.contact.pos
+
+
+def read_sensors(idx: RobotIndex, m: mjx.Model, d: mjx.Data) -> Sensors:
+    """Gather one walker's sensor pytree from MJX data (pure, jittable)."""
+    q = d.qpos[idx.joint_qadr]
+    qd = d.qvel[idx.joint_dadr]
+    root_com = d.subtree_com[0]
+
+    def point_vel(body, p):
+        cv = d.cvel[body]
+        return cv[3:] - jnp.cross(p - root_com, cv[:3])
+
+    torso_com = d.xipos[idx.torso]
+    f, pos = contact_forces_world(m, d, idx.ncon)
+    fz = jnp.maximum(f[:, 2], 0.0)
+    side = jnp.asarray(idx.contact_side)
+    toe = jnp.asarray(idx.contact_is_toe)
+    onehot = jax.nn.one_hot(side, 2)  # (ncon, 2)
+    heel_force = onehot.T @ (fz * ~toe)
+    toe_force = onehot.T @ (fz * toe)
+    foot_force = onehot.T @ f
+    fsum = heel_force + toe_force
+    cop = (onehot.T @ (pos * fz[:, None])) / jnp.maximum(fsum, 1e-6)[:, None]
+    sole = d.site_xpos[idx.sole_site]
+    cop = jnp.where(fsum[:, None] > 1e-3, cop, sole)
+    # Upper body (torso + arms) mass centre from subtree_com of the torso.
+    upper_com = d.subtree_com[idx.torso]
+    return Sensors(
+        q=q, qd=qd,
+        torso_R=d.xmat[idx.torso], torso_omega=d.cvel[idx.torso][:3],
+        torso_com=torso_com, torso_com_vel=point_vel(idx.torso, torso_com),
+        upper_com=upper_com,
+        pelvis_R=d.xmat[idx.pelvis], pelvis_omega=d.cvel[idx.pelvis][:3],
+        pelvis_com=d.xipos[idx.pelvis], waist_pos=d.xanchor[idx.joint_id[idx.waist[0]]],
+        hip_pos=d.xanchor[idx.joint_id[idx.hip[:, 0]]],
+        com=root_com,
+        heel_pos=d.site_xpos[idx.heel_site], toe_pos=d.site_xpos[idx.toe_site], sole_pos=sole,
+        foot_R=d.xmat[idx.foot],
+        heel_force=heel_force, toe_force=toe_force, foot_force=foot_force, cop=cop,
+        joint_axis=d.xaxis[idx.joint_id], joint_anchor=d.xanchor[idx.joint_id],
+    )

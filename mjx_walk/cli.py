@@ -16,14 +16,17 @@ def _quiet_imports():
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 
 
+class UsageError(Exception):
+    """Bad input from the user: printed without a traceback, exit status 2."""
+
+
 def _load_config(path, sets):
     from mjx_walk import config, configio
 
     try:
         return config.load(path, sets)
     except configio.ConfigError as e:
-        print(f"mjx-walk: config error: {e}", file=sys.stderr)
-        raise SystemExit(2)
+        raise UsageError(f"config error: {e}") from None
 
 
 def _progress(sim_t, total, wall):
@@ -192,7 +195,11 @@ def main(argv=None) -> int:
     if getattr(a, "walkers", None) is not None and a.walkers < 1:
         print("mjx-walk: --walkers must be >= 1", file=sys.stderr)
         return 2
-    return a.func(a)
+    try:
+        return a.func(a)
+    except UsageError as e:
+        print(f"mjx-walk: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -32,14 +32,16 @@ def orientation_error(r_actual, r_desired):
 def angle_axis_error(r_actual, r_desired):
     """Error vector eps = psi * a in the actual body frame, eq. (12) (safe at zero error)."""
     r = orientation_error(r_actual, r_desired)
-    cos_psi = jnp.clip(0.5 * (r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]) - 0.5, -1.0, 1.0)
-    psi = jnp.arccos(cos_psi)
+    cos_psi = 0.5 * (r[..., 0, 0] + r[..., 1, 1] + r[..., 2, 2]) - 0.5
     v = jnp.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
                    r[..., 1, 0] - r[..., 0, 1]], -1)
-    s = jnp.sin(psi)
-    # psi / (2 sin psi) -> 1/2 as psi -> 0; avoid 0/0 and keep a finite gradient.
-    small = s < 1e-6
-    scale = jnp.where(small, 0.5 + psi**2 / 12.0, psi / (2.0 * jnp.where(small, 1.0, s)))
+    # psi = arccos(cos_psi) written as atan2(sin, cos) with sin = |v|/2, and psi/(2 sin psi) -> 1/2
+    # as psi -> 0: both branches stay finite, so gradients exist at zero error too.
+    s2 = 0.25 * jnp.sum(v * v, -1)
+    small = s2 < 1e-12
+    s = jnp.sqrt(jnp.where(small, 1.0, s2))
+    psi = jnp.arctan2(s, cos_psi)
+    scale = jnp.where(small, 0.5, psi / (2.0 * s))
     return v * scale[..., None]
 
 

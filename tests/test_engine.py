@@ -1,0 +1,73 @@
+"""Batched rollouts: vmap consistency, one compilation for any parameter values, metrics."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_walk import config
+
+
+def _variant(cfg, **ctrl):
+    return dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, **ctrl))
+
+
+def test_batch_equals_each_walker_alone(engine, small_cfg):
+    cfgs = [_variant(small_cfg, k1=100.0), _variant(small_cfg, kp_torso=300.0, k_vf=2.0),
+            _variant(small_cfg, swing_height=0.08)]
+    batch = engine.stack([engine.params_from_config(c, i) for i, c in enumerate(cfgs)])
+    res = engine.run(batch, 0.3)
+    alone = engine.run(engine.stack([engine.params_from_config(cfgs[1], 1)]), 0.3)
+    qb = np.asarray(res.state.data.qpos[1])
+    qa = np.asarray(alone.state.data.qpos[0])
+    np.testing.assert_allclose(qb, qa, atol=2e-4)
+    assert res.rows[1]["distance"] == pytest.approx(alone.rows[0]["distance"], abs=1e-4)
+    # and the walkers really differ from each other
+    assert not np.allclose(np.asarray(res.state.data.qpos[0]), qb, atol=1e-4)
+
+
+def test_parameter_values_do_not_recompile(engine, small_cfg):
+    p1 = engine.batch_params(small_cfg, 3)
+    engine.run(p1, 0.3)
+    n = engine.compile_count
+    p2 = engine.batch_params(_variant(small_cfg, k1=10.0, k2=3.0, k_vf=3.0, kp_pelvis=123.0), 3)
+    p2 = p2.replace(speed_v=p2.speed_v * 1.5, seed=p2.seed + 7)
+    engine.run(p2, 0.3)
+    assert engine.compile_count == n
+    # jax's own cache agrees: the segment function was traced once for this shape
+    fn = engine.segment_fn(*next(k for k in engine._compiled)[:3])
+    assert fn._cache_size() <= 1
+
+
+def test_metrics_and_trajectory(engine, small_cfg):
+    p = engine.batch_params(small_cfg, 3)
+    res = engine.run(p, 0.3, record=2, record_hz=50)
+    assert len(res.rows) == 3
+    assert res.frames.qpos.shape[1] == 2  # only the recorded walkers
+    assert res.frames.qpos.shape[0] == pytest.approx(0.3 * 50, abs=1)
+    assert np.all(np.diff(res.frames.t[:, 0]) > 0)
+    for r in res.rows:
+        assert r["time"] > 0.25 and np.isfinite(r["distance"])
+    # the recorded final pose is the state's pose
+    np.testing.assert_allclose(res.frames.qpos[-1, 0], np.asarray(res.state.data.qpos[0]), atol=1e-5)
+
+
+def test_memory_is_per_walker_not_per_tick(engine, small_cfg):
+    p = engine.batch_params(small_cfg, 3)
+    res = engine.run(p, 0.3, record=0)
+    assert res.frames is None
+    sizes = [x.size for x in jax.tree.leaves(res.state.acc)]
+    assert max(sizes) == 3
+
+
+def test_speed_profile_interpolation():
+    import jax.numpy as jnp
+
+    from mjx_walk.engine import _pad_knots, interp_speed
+
+    kt, kv = _pad_knots([[0.0, 0.69], [20.0, 0.69], [40.0, 0.83]])
+    f = lambda t: float(interp_speed(jnp.float32(t), kt, kv))
+    assert f(10.0) == pytest.approx(0.69)
+    assert f(30.0) == pytest.approx(0.76)
+    assert f(150.0) == pytest.approx(0.83)

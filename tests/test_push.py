@@ -1,0 +1,85 @@
+"""Ground-push laws (eq. 3, 5, 6, 8) against numpy references on random inputs."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjx_walk.control import push
+
+rng = np.random.default_rng(1)
+
+
+def test_eq3_recurrence_equals_eq2():
+    kp, kd, T = 120.0, 9.0, 0.5
+    k1, k2 = kp, kd / T
+    vd = rng.uniform(0.5, 1.0, 50)
+    va = vd + rng.normal(0, 0.05, 50)
+    f_ref = [80.0]
+    f_jax = [80.0]
+    for i in range(2, 50):
+        e1, e2 = vd[i - 1] - va[i - 1], vd[i - 2] - va[i - 2]
+        # eq. (2) with the finite-difference derivatives
+        f_ref.append(f_ref[-1] + kp * e1 + kd * ((vd[i - 1] - vd[i - 2]) / T - (va[i - 1] - va[i - 2]) / T))
+        f_jax.append(float(push.push_force_update(f_jax[-1], e1, e2, k1, k2)))
+    np.testing.assert_allclose(f_jax, f_ref, rtol=1e-4)
+
+
+def test_eq5_cap_makes_eq4_leading_force_zero():
+    for _ in range(20):
+        phi, v, m, l = rng.uniform(0.1, 0.8), rng.uniform(0.0, 1.2), 30.0, rng.uniform(0.7, 0.9)
+        cap = float(push.push_force_cap(phi, v, m, l))
+        ref = (m * 9.81 * np.cos(phi / 2) - m * v**2 / l) / np.cos(phi)
+        assert cap == pytest.approx(ref, rel=1e-4)
+        assert float(push.leading_leg_force(cap, phi, v, m, l)) == pytest.approx(0.0, abs=1e-2)
+        assert float(push.leading_leg_force(0.9 * cap, phi, v, m, l)) > 0 or cap < 0
+
+
+def test_eq6_direction():
+    for _ in range(20):
+        p, o = rng.normal(size=3), rng.normal(size=3)
+        d = np.asarray(push.push_direction(p.astype(np.float32), o.astype(np.float32)))
+        np.testing.assert_allclose(d, (o - p) / np.linalg.norm(o - p), atol=1e-5)
+
+
+def test_eq8_torques_against_finite_difference_jacobian():
+    """-J^T f with J from eq. (7) equals -J_fd^T f for a chain built in MuJoCo."""
+    from mjx_walk import robot
+    from mjx_walk.sensors import build_index
+
+    m = robot.build_model()
+    idx = build_index(m)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    qa = idx.joint_qadr
+    d.qpos[qa] += rng.normal(0, 0.2, len(qa))
+    mujoco.mj_forward(m, d)
+    side = 0
+    chain = np.concatenate([[idx.ankle_pitch[side]], idx.hip[side], idx.waist])
+    signs = np.array([1, 1, 1, 1, -1, -1, -1.0])
+    site = idx.toe_site[side]
+    p0 = d.site_xpos[site].copy()
+    jid = idx.joint_id[chain]
+    jac = np.asarray(push.push_jacobian(p0, d.xaxis[jid], d.xanchor[jid], signs))
+    # Finite differences of the foot point expressed in the torso frame (torso = base of the chain).
+    def point_in_torso(q):
+        d2 = mujoco.MjData(m)
+        d2.qpos[:] = q
+        mujoco.mj_forward(m, d2)
+        R, x = d2.xmat[idx.torso].reshape(3, 3), d2.xpos[idx.torso]
+        return R.T @ (d2.site_xpos[site] - x), R
+    base, R0 = point_in_torso(d.qpos.copy())
+    jfd = np.zeros((3, len(chain)))
+    h = 1e-6
+    for k, j in enumerate(chain):
+        q = d.qpos.copy()
+        q[qa[j]] += h
+        jfd[:, k] = R0 @ (point_in_torso(q)[0] - base) / h
+    np.testing.assert_allclose(jac, jfd, atol=1e-4)
+    f = rng.normal(size=3) * 100
+    np.testing.assert_allclose(np.asarray(push.push_torques(jac, f)), -jfd.T @ f, atol=1e-2)
+
+
+def test_push_angle_error():
+    f = np.array([0.0, 1.0, 1.0])
+    d = np.array([0.0, 0.0, 1.0])
+    assert float(push.push_angle_error(f, d)) == pytest.approx(np.pi / 4, abs=1e-5)

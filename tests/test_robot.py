@@ -1,0 +1,112 @@
+"""The generated model equals Table 1 of the paper."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from mjx_walk import robot
+from mjx_walk.robot import RobotParams
+
+
+@pytest.fixture(scope="module")
+def model():
+    return robot.build_model()
+
+
+def body_mass(m, name):
+    return m.body_mass[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)]
+
+
+def test_dof_and_actuators(model):
+    assert model.nv == 27  # free base 6 + waist 3 + legs 2x6 + arms 2x3
+    assert model.nu == 21
+    assert model.njnt == 22
+    assert tuple(model.actuator(i).name for i in range(model.nu)) == robot.joint_names()
+
+
+def test_masses_equal_table1(model):
+    assert model.body_mass.sum() == pytest.approx(30.0)
+    assert body_mass(model, "torso") == pytest.approx(15.0)
+    assert body_mass(model, "pelvis") == pytest.approx(5.0)
+    for s in ("left", "right"):
+        assert body_mass(model, f"{s}_thigh") == pytest.approx(1.25)
+        assert body_mass(model, f"{s}_calf") == pytest.approx(1.25)
+        assert body_mass(model, f"{s}_foot") == pytest.approx(1.0)
+        assert body_mass(model, f"{s}_arm") == pytest.approx(1.5)
+    upper = body_mass(model, "torso") + 2 * 1.5 + 5.0
+    assert upper / 30.0 == pytest.approx(0.77, abs=0.1)  # "upper body approximately 70%"
+
+
+def test_lengths_and_height(model):
+    d = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, d, 0)
+    mujoco.mj_forward(model, d)
+    # Total height: top of the head above the floor.
+    head = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "head")
+    top = d.geom_xpos[head][2] + model.geom_size[head][0]
+    assert top == pytest.approx(1.40, abs=1e-6)
+    bid = lambda n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)
+    assert -model.body_pos[bid("left_calf")][2] == pytest.approx(0.35)  # thigh
+    assert -model.body_pos[bid("left_foot")][2] == pytest.approx(0.35)  # calf
+    hips = d.xpos[bid("right_thigh")] - d.xpos[bid("left_thigh")]
+    assert np.linalg.norm(hips) == pytest.approx(0.15)
+    sh = d.xpos[bid("right_arm")] - d.xpos[bid("left_arm")]
+    assert np.linalg.norm(sh) == pytest.approx(0.30)
+    waist = d.xpos[bid("torso")][2] - d.xpos[bid("pelvis")][2]
+    assert waist == pytest.approx(0.10)
+    arm = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "left_arm")
+    half = model.geom_size[arm][1] + model.geom_size[arm][0]
+    assert 2 * half + 0.0 == pytest.approx(0.60, abs=1e-6)
+
+
+def test_foot_geometry(model):
+    d = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, d, 0)
+    mujoco.mj_forward(model, d)
+    for s in ("left", "right"):
+        names = [f"{s}_{l}_{k}" for l in ("heel", "toe") for k in ("in", "out")]
+        ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names]
+        p = d.geom_xpos[ids]
+        r = model.geom_size[ids[0]][0]
+        length = p[:, 1].max() - p[:, 1].min() + 2 * r
+        width = p[:, 0].max() - p[:, 0].min() + 2 * r
+        assert length == pytest.approx(0.135, abs=1e-9)
+        assert width == pytest.approx(0.08, abs=1e-9)
+        assert np.allclose(p[:, 2] - r, 0.0, atol=1e-9)  # all four touch the floor when standing
+
+
+def test_only_foot_floor_pairs_collide(model):
+    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    pairs = []
+    for a in range(model.ngeom):
+        for b in range(a + 1, model.ngeom):
+            ok = (model.geom_contype[a] & model.geom_conaffinity[b]) or (
+                model.geom_contype[b] & model.geom_conaffinity[a])
+            if ok and model.geom_bodyid[a] != model.geom_bodyid[b]:
+                pairs.append((a, b))
+    assert len(pairs) == 8
+    for a, b in pairs:
+        other = b if a == floor else a
+        assert floor in (a, b)
+        name = model.geom(other).name
+        assert ("_heel_" in name or "_toe_" in name)
+
+
+def test_params_change_model():
+    m = robot.build_model(RobotParams(torso_mass=20.0, thigh_length=0.4, total_height=1.5))
+    assert m.body_mass.sum() == pytest.approx(35.0)
+
+
+def test_bad_params_refused():
+    with pytest.raises(ValueError, match="head height"):
+        robot.build_model(RobotParams(total_height=1.0))
+    with pytest.raises(ValueError, match="torso_mass"):
+        robot.build_model(RobotParams(torso_mass=-1.0))
+
+
+def test_mjcf_roundtrip(tmp_path):
+    xml = robot.to_xml()
+    p = tmp_path / "h.xml"
+    p.write_text(xml)
+    m = mujoco.MjModel.from_xml_path(str(p))
+    assert m.nv == 27 and m.body_mass.sum() == pytest.approx(30.0)

@@ -1,0 +1,66 @@
+"""Sensor pytree against MuJoCo's own sensors and contact forces (CPU reference)."""
+
+import jax
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from mjx_walk import robot
+from mjx_walk.sensors import build_index, read_sensors
+
+
+@pytest.fixture(scope="module")
+def setup():
+    m = robot.build_model()
+    idx = build_index(m)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    rng = np.random.default_rng(4)
+    d.qpos[idx.joint_qadr] += rng.normal(0, 0.02, 21)
+    d.qvel[:] = rng.normal(0, 0.3, m.nv)
+    for _ in range(30):
+        mujoco.mj_step(m, d)
+    mujoco.mj_forward(m, d)
+    mx = mjx.put_model(m, impl="jax")
+    dx = mjx.put_data(m, d, impl="jax")
+    dx = jax.jit(mjx.forward)(mx, dx)
+    s = jax.jit(lambda dd: read_sensors(idx, mx, dd))(dx)
+    return m, d, idx, s
+
+
+def test_imu_and_encoders(setup):
+    m, d, idx, s = setup
+    quat = d.sensor("torso_quat").data
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    np.testing.assert_allclose(np.asarray(s.torso_R), R.reshape(3, 3), atol=1e-4)
+    gyro_local = d.sensor("torso_gyro").data
+    np.testing.assert_allclose(np.asarray(s.torso_R).T @ np.asarray(s.torso_omega), gyro_local, atol=1e-3)
+    for i, n in enumerate(robot.joint_names()):
+        assert float(s.q[i]) == pytest.approx(d.sensor(f"{n}_pos").data[0], abs=1e-5)
+        assert float(s.qd[i]) == pytest.approx(d.sensor(f"{n}_vel").data[0], abs=1e-4)
+
+
+def test_heel_toe_forces_equal_mujoco(setup):
+    m, d, idx, s = setup
+    heel = np.zeros(2)
+    toe = np.zeros(2)
+    f6 = np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        mujoco.mj_contactForce(m, d, i, f6)
+        name = m.geom(c.geom2).name
+        side = 0 if name.startswith("left") else 1
+        (toe if "_toe_" in name else heel)[side] += f6[0]
+    np.testing.assert_allclose(np.asarray(s.heel_force), heel, rtol=0.05, atol=2.0)
+    np.testing.assert_allclose(np.asarray(s.toe_force), toe, rtol=0.05, atol=2.0)
+    assert float(s.heel_force.sum() + s.toe_force.sum()) > 100.0  # the robot stands on them
+
+
+def test_torso_com_velocity(setup):
+    m, d, idx, s = setup
+    v = np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, idx.torso, v, 0)
+    # mjOBJ_BODY velocity is taken at the body's mass centre (xipos), world axes
+    np.testing.assert_allclose(np.asarray(s.torso_com_vel), v[3:], atol=1e-3)

@@ -1,0 +1,53 @@
+"""Our swing, landing and lateral laws against numpy references."""
+
+import numpy as np
+import pytest
+
+from mjx_walk.control import swing
+
+rng = np.random.default_rng(3)
+
+
+def test_tar_sign_and_value():
+    assert float(swing.tar(np.array([0, 0.1, 1.0]), np.zeros(3))) == pytest.approx(np.arctan2(0.1, 1.0))
+    assert float(swing.tar(np.array([0, -0.1, 1.0]), np.zeros(3))) < 0
+
+
+def test_leg_ik_against_forward_kinematics():
+    l1, l2 = 0.35, 0.35
+    for _ in range(30):
+        roll, pitch, knee = rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.6), rng.uniform(0.15, 1.2)  # (straighter legs hit the reach clip)
+        # Forward kinematics of the hip (roll about -y, then pitch about x) and knee (-x).
+        def rx(a):
+            c, s = np.cos(a), np.sin(a)
+            return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+        def rmy(a):
+            c, s = np.cos(a), np.sin(a)
+            return np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
+        R = rmy(roll) @ rx(pitch)
+        ankle = R @ (np.array([0, 0, -l1]) + rx(-knee) @ np.array([0, 0, -l2]))
+        r2, p2, k2 = (float(v) for v in swing.leg_ik(ankle, l1, l2))
+        np.testing.assert_allclose([r2, p2, k2], [roll, pitch, knee], atol=2e-3)
+
+
+def test_step_length_and_landing_tar():
+    assert float(swing.step_length(0.83, 0.2, 0.22)) == pytest.approx(0.2 + 0.22 * 0.83)
+    assert float(swing.landing_tar(0.4, 1.0)) == pytest.approx(np.arctan2(0.2, 1.0))
+
+
+def test_swing_progress_and_target():
+    assert float(swing.swing_progress(0.1, 0.0, 0.2)) == pytest.approx(0.5)
+    assert float(swing.swing_progress(0.5, 0.0, 0.2)) == 1.0
+    p0 = np.array([0.1, 0.0, 0.05])
+    t0 = np.asarray(swing.swing_target(0.0, p0, 0.2, 0.4, 0.0, 0.05, 0.06))
+    t1 = np.asarray(swing.swing_target(1.0, p0, 0.2, 0.4, 0.0, 0.05, 0.06))
+    assert t0[:2] == pytest.approx(p0[:2])
+    assert t1[:2] == pytest.approx([0.2, 0.4])
+    assert t0[2] > 0.05 and t1[2] < 0.05  # lifted at the start, pressed down at the end
+
+
+def test_cop_roll_torque_saturates_to_foot():
+    tau = float(swing.cop_roll_torque(1.0, 0.0, 300.0, 0.04, 1000.0, 0.0))
+    assert tau == pytest.approx(0.8 * 300 * 0.04)
+    assert float(swing.cop_roll_torque(0.01, 0.0, 300.0, 0.04, 100.0, 0.0)) == pytest.approx(1.0)
+    assert float(swing.cop_roll_torque(0.5, 0.0, 0.0, 0.04, 100.0, 0.0)) == 0.0

@@ -1,0 +1,857 @@
+"""Parameter sweeps: a TOML spec expands to walkers; chunks of walkers run through one compiled
+rollout; one Parquet row per walker; a manifest; resumable.
+
+Spec (``sweeps/*.toml``)::
+
+    base = "../configs/default.toml"   # relative to the spec file; omitted: built-in defaults
+    seed = 1                           # seeds the random draws (uniform, loguniform)
+    replicas = 2                       # walkers per grid point, seeds base seed + walker index
+    batch = 256                        # default chunk size (--batch overrides)
+    [settings]                         # applied to the base before the axes (as --set)
+    "scenario.duration" = 2.0
+    [[axis]]
+    name = "controller.k1"
+    values = [50.0, 100.0]             # or linspace / logspace / uniform / loguniform = [lo, hi, n]
+
+``seed``, ``replicas``, ``batch``, ``name`` and ``description`` may also sit in a ``[sweep]`` table.
+The grid is the product of the axes (first axis slowest); replicas are innermost:
+walker = point * replicas + replica, seed = scenario.seed + walker.
+
+Axis names are dotted config names of per-walker data (``controller.*``, ``scenario.init_speed``,
+``scenario.init_noise``, ``scenario.steady_start``, ``scenario.speed_profile``,
+``scenario.push.*``) plus three derived names: ``scenario.target_speed`` (constant profile
+[[0, v]]), ``scenario.push.magnitude`` (N) and ``scenario.push.angle`` (degrees from forward +Y
+toward the robot's right +X; force_x = m sin a, force_y = m cos a).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import difflib
+import hashlib
+import itertools
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+from typing import Any, Callable, TextIO
+
+import numpy as np
+
+from mjx_walk import configio
+from mjx_walk.config import Config
+
+FORMAT = "mjx_walk.sweep/1"
+DEFAULT_BATCH = 256
+COMMIT_DELAY_ENV = "MJX_WALK_SWEEP_COMMIT_DELAY"  # test hook: pause (s) between temp write and rename
+
+PSEUDO = {
+    "scenario.target_speed": "constant target speed v (speed_profile = [[0, v]]), m/s",
+    "scenario.push.magnitude": "push force magnitude, N (direction from scenario.push.angle)",
+    "scenario.push.angle": "push direction, degrees from forward (+Y) toward the robot's right (+X)",
+}
+# Whole-sweep settings: one value per compiled rollout, not per-walker data.
+_NOT_AXES = {
+    "scenario.duration": "one duration per sweep (a rollout's length); set it in [settings]",
+    "scenario.walkers": "the sweep decides the walker count (axes x replicas)",
+    "scenario.seed": "seeds come from replicas (seed = scenario.seed + walker index); use replicas",
+}
+_GENERATORS = ("values", "linspace", "logspace", "uniform", "loguniform")
+_TOP_KEYS = ("base", "name", "description", "seed", "replicas", "batch", "settings", "axis", "sweep")
+_SWEEP_KEYS = ("name", "description", "seed", "replicas", "batch")
+
+
+class SpecError(ValueError):
+    """A sweep spec that cannot run (message names the key or axis)."""
+
+
+class SweepError(RuntimeError):
+    """A sweep that refuses to run into its output directory (changed spec, lock, ...)."""
+
+
+# --------------------------------------------------------------------------- spec
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """One swept parameter and its values (already validated against the base config)."""
+
+    name: str
+    kind: str  # one of _GENERATORS
+    args: Any  # the spec's list ([lo, hi, n] or the explicit values)
+    values: tuple
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "kind": self.kind, "args": _plain(self.args),
+                "values": _plain(list(self.values))}
+
+
+@dataclasses.dataclass(frozen=True)
+class Walker:
+    """One walker of a sweep."""
+
+    index: int
+    point: int
+    replica: int
+    seed: int
+
+
+@dataclasses.dataclass
+class Spec:
+    """A parsed, validated sweep."""
+
+    path: str | None
+    text: str
+    base_path: str | None
+    settings: dict
+    base: Config  # base config with settings applied
+    axes: list[Axis]
+    replicas: int
+    seed: int
+    batch: int | None
+    name: str
+    description: str
+    points: list[tuple]  # axis values per grid point
+    point_cfgs: list[Config]
+
+    @property
+    def axis_names(self) -> list[str]:
+        return [a.name for a in self.axes]
+
+    @property
+    def n_walkers(self) -> int:
+        return len(self.points) * self.replicas
+
+    @property
+    def duration(self) -> float:
+        return self.base.scenario.duration
+
+    def walker(self, i: int) -> Walker:
+        """Walker ``i`` (point-major, replica innermost)."""
+        if not 0 <= i < self.n_walkers:
+            raise IndexError(i)
+        p, r = divmod(i, self.replicas)
+        return Walker(index=i, point=p, replica=r, seed=self.point_cfgs[p].scenario.seed + i)
+
+    def walkers(self) -> list[Walker]:
+        return [self.walker(i) for i in range(self.n_walkers)]
+
+    def walker_config(self, i: int) -> Config:
+        """The config of walker ``i`` (its point's config; the seed offset is the walker index)."""
+        return self.point_cfgs[self.walker(i).point]
+
+    def walker_values(self, i: int) -> dict:
+        """Swept values of walker ``i`` by dotted name."""
+        return dict(zip(self.axis_names, self.points[self.walker(i).point]))
+
+    def digest(self) -> str:
+        """Hash of the expanded walker list and the base config (identifies a sweep's rows)."""
+        h = hashlib.sha256()
+        head = {"format": FORMAT, "base": configio.to_dict(self.base), "axes": self.axis_names}
+        h.update(json.dumps(head, sort_keys=True, default=repr).encode())
+        for w in self.walkers():
+            vals = _plain(list(self.points[w.point]))
+            h.update(json.dumps([w.index, w.point, w.replica, w.seed, vals], default=repr).encode())
+        return h.hexdigest()
+
+    def to_dict(self) -> dict:
+        return {"path": self.path, "base": self.base_path, "name": self.name,
+                "description": self.description, "seed": self.seed, "replicas": self.replicas,
+                "batch": self.batch, "settings": _plain(self.settings),
+                "axes": [a.to_dict() for a in self.axes], "points": len(self.points),
+                "walkers": self.n_walkers}
+
+
+def _plain(v):
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _toml_literal(v: Any, key: str) -> str:
+    """A TOML literal for a settings value (configio parses --set text)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_literal(x, key) for x in v) + "]"
+    raise SpecError(f"settings: {key}: unsupported value {v!r}")
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        full = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, dict):
+            out.update(_flatten(v, full))
+        else:
+            out[full] = v
+    return out
+
+
+def _suggest(name: str) -> str:
+    names = configio.field_names(Config) + list(PSEUDO)
+    hint = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+    if not hint:  # a close leaf name anywhere (e.g. "k_1" -> controller.k1)
+        leaf = name.rsplit(".", 1)[-1]
+        by_leaf = {n.rsplit(".", 1)[-1]: n for n in reversed(names)}
+        m = difflib.get_close_matches(leaf, list(by_leaf), n=1, cutoff=0.6)
+        hint = [by_leaf[m[0]]] if m else []
+    return f" (did you mean {hint[0]!r}?)" if hint else ""
+
+
+def check_axis_name(name: Any, where: str) -> str:
+    """Refuse names that are not per-walker parameters (with the reason or a suggestion)."""
+    if not isinstance(name, str) or not name:
+        raise SpecError(f"{where}: 'name' must be a non-empty dotted parameter name, got {name!r}")
+    if name in PSEUDO:
+        return name
+    top = name.split(".", 1)[0]
+    if top in ("robot", "sim"):
+        raise SpecError(
+            f"{where} {name!r}: {top}.* parameters change the compiled model; they are not "
+            f"per-walker data in this engine (one Engine compiles one robot/physics). Set {name} "
+            f"in [settings] and run one sweep per value")
+    if top == "output":
+        raise SpecError(f"{where} {name!r}: output.* settings are not swept (sweeps record no "
+                        f"trajectories)")
+    if name in _NOT_AXES:
+        raise SpecError(f"{where} {name!r}: not a sweep axis: {_NOT_AXES[name]}")
+    leaves = configio.field_names(Config)
+    if name not in leaves:
+        if any(n.startswith(name + ".") for n in leaves):
+            example = next(n for n in leaves if n.startswith(name + "."))
+            raise SpecError(f"{where} {name!r} is a table; sweep a leaf such as {example!r}")
+        raise SpecError(f"{where}: unknown parameter {name!r}{_suggest(name)}")
+    return name
+
+
+def apply_values(cfg: Config, assignments: dict) -> Config:
+    """``cfg`` with dotted-name values set (derived names included); re-validated."""
+    derived = {}
+    for name, value in assignments.items():
+        if name == "scenario.target_speed":
+            cfg = configio.replace_path(cfg, "scenario.speed_profile", [[0.0, value]])
+        elif name in ("scenario.push.magnitude", "scenario.push.angle"):
+            derived[name] = value
+        else:
+            cfg = configio.replace_path(cfg, name, value)
+    if derived:
+        fx, fy = cfg.scenario.push.force_x, cfg.scenario.push.force_y
+        mag = derived.get("scenario.push.magnitude", math.hypot(fx, fy))
+        ang = derived.get("scenario.push.angle", math.degrees(math.atan2(fx, fy)))
+        if not isinstance(mag, (int, float)) or isinstance(mag, bool) or mag < 0:
+            raise configio.ConfigError(f"scenario.push.magnitude must be a number >= 0, got {mag!r}")
+        if not isinstance(ang, (int, float)) or isinstance(ang, bool) or not math.isfinite(ang):
+            raise configio.ConfigError(f"scenario.push.angle must be a finite number, got {ang!r}")
+        a = math.radians(ang)
+        cfg = configio.replace_path(cfg, "scenario.push.force_x", round(mag * math.sin(a), 9))
+        cfg = configio.replace_path(cfg, "scenario.push.force_y", round(mag * math.cos(a), 9))
+    return cfg
+
+
+def canonical_value(cfg: Config, name: str, value: Any) -> Any:
+    """The value as the config holds it (e.g. int 50 -> 50.0 for a float field)."""
+    if name in PSEUDO:
+        return float(value)
+    v = configio.get_path(cfg, name)
+    return v
+
+
+def _range(where: str, kind: str, args: Any) -> tuple[float, float, int]:
+    if not (isinstance(args, list) and len(args) == 3):
+        raise SpecError(f"{where}: {kind} must be [lo, hi, n], got {args!r}")
+    lo, hi, n = args
+    for v, what in ((lo, "lo"), (hi, "hi")):
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+            raise SpecError(f"{where}: {kind} {what} must be a finite number, got {v!r}")
+    if not isinstance(n, int) or isinstance(n, bool):
+        raise SpecError(f"{where}: {kind} n must be an integer count, got {n!r}")
+    if n < 1:
+        raise SpecError(f"{where}: {kind} n must be >= 1, got {n}")
+    if lo > hi:
+        raise SpecError(f"{where}: {kind} lo ({lo}) > hi ({hi})")
+    if n > 1 and lo == hi:
+        raise SpecError(f"{where}: {kind} lo == hi ({lo}) with n = {n} gives {n} equal values")
+    if kind in ("logspace", "loguniform") and lo <= 0:
+        raise SpecError(f"{where}: {kind} needs lo > 0 (lo and hi are values, not exponents), "
+                        f"got lo = {lo}")
+    return float(lo), float(hi), n
+
+
+def _axis_values(where: str, kind: str, args: Any, rng: np.random.Generator) -> list:
+    if kind == "values":
+        if not isinstance(args, list):
+            raise SpecError(f"{where}: values must be a list, got {args!r}")
+        if not args:
+            raise SpecError(f"{where}: values is empty (an axis needs at least one value)")
+        return list(args)
+    lo, hi, n = _range(where, kind, args)
+    if kind in ("linspace", "logspace"):  # 12 significant digits: 0.6, not 0.6000000000000001
+        v = np.linspace(lo, hi, n) if kind == "linspace" else np.geomspace(lo, hi, n)
+        return [float(f"{x:.12g}") for x in v]
+    if kind == "uniform":
+        v = rng.uniform(lo, hi, n)
+    else:
+        v = np.exp(rng.uniform(math.log(lo), math.log(hi), n))
+    return [float(x) for x in v]
+
+
+def _int_key(d: dict, key: str, where: str, lo: int) -> int | None:
+    if key not in d:
+        return None
+    v = d[key]
+    if not isinstance(v, int) or isinstance(v, bool) or v < lo:
+        raise SpecError(f"{where}{key} must be an integer >= {lo}, got {v!r}")
+    return v
+
+
+def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str | None = None) -> Spec:
+    """Parse and validate a sweep spec (raises :class:`SpecError`)."""
+    where0 = path or "spec"
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(f"{where0}: invalid TOML: {e}") from None
+    for k in raw:
+        if k not in _TOP_KEYS:
+            hint = difflib.get_close_matches(k, _TOP_KEYS, n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise SpecError(f"{where0}: unknown top-level key {k!r}{extra}; expected one of "
+                            + ", ".join(_TOP_KEYS))
+    sw = raw.get("sweep", {})
+    if not isinstance(sw, dict):
+        raise SpecError(f"{where0}: [sweep] must be a table")
+    for k in sw:
+        if k not in _SWEEP_KEYS:
+            raise SpecError(f"{where0}: unknown key 'sweep.{k}'; expected one of " + ", ".join(_SWEEP_KEYS))
+        if k in raw:
+            raise SpecError(f"{where0}: {k!r} given both at top level and in [sweep]")
+    opts = {**{k: raw[k] for k in _SWEEP_KEYS if k in raw}, **sw}
+    replicas = _int_key(opts, "replicas", "", 1) or 1
+    batch = _int_key(opts, "batch", "", 1)
+    seed = opts.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise SpecError(f"seed must be an integer >= 0, got {seed!r}")
+    title = opts.get("name", Path(path).stem if path else "sweep")
+    description = opts.get("description", "")
+    if not isinstance(title, str) or not isinstance(description, str):
+        raise SpecError("name and description must be strings")
+
+    # Base config plus settings.
+    base_path = raw.get("base")
+    if base_path is not None and not isinstance(base_path, str):
+        raise SpecError(f"base must be a path string, got {base_path!r}")
+    settings = raw.get("settings", {})
+    if not isinstance(settings, dict):
+        raise SpecError("[settings] must be a table")
+    settings = _flatten(settings)
+    real, derived = {}, {}
+    for k, v in settings.items():
+        (derived if k in PSEUDO else real)[k] = v
+    overrides = [f"{k}={_toml_literal(v, k)}" for k, v in real.items()]
+    try:
+        base = configio.load_config(Config, base_path, overrides, base_dir=base_dir)
+        if derived:
+            base = apply_values(base, derived)
+    except configio.ConfigError as e:
+        what = f"base config {base_path!r}" if base_path else "base config"
+        raise SpecError(f"{what} with [settings]: {e}") from None
+    base = configio.replace_path(base, "output.record", 0)
+
+    # Axes: each value validated alone against the base (names the axis), then the grid.
+    axes_raw = raw.get("axis", [])
+    if isinstance(axes_raw, dict):
+        axes_raw = [axes_raw]
+    if not isinstance(axes_raw, list):
+        raise SpecError("axis must be an array of tables ([[axis]])")
+    rng = np.random.default_rng(seed)
+    axes: list[Axis] = []
+    for i, ax in enumerate(axes_raw):
+        where = f"axis {i + 1}"
+        if not isinstance(ax, dict):
+            raise SpecError(f"{where}: expected a table with name and values")
+        name = check_axis_name(ax.get("name"), where)
+        where = f"axis {name!r}"
+        for k in ax:
+            if k != "name" and k not in _GENERATORS:
+                hint = difflib.get_close_matches(k, _GENERATORS, n=1)
+                extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+                raise SpecError(f"{where}: unknown key {k!r}{extra}; expected name and one of "
+                                + ", ".join(_GENERATORS))
+        if name in [a.name for a in axes]:
+            raise SpecError(f"{where}: the same parameter is swept twice")
+        kinds = [k for k in _GENERATORS if k in ax]
+        if len(kinds) != 1:
+            raise SpecError(f"{where}: give exactly one of {', '.join(_GENERATORS)}"
+                            + (f" (got {', '.join(kinds)})" if kinds else ""))
+        kind = kinds[0]
+        vals = _axis_values(where, kind, ax[kind], rng)
+        canon = []
+        for v in vals:
+            try:
+                c = apply_values(base, {name: v})
+            except configio.ConfigError as e:
+                raise SpecError(f"{where}: value {v!r} refused: {e}") from None
+            canon.append(canonical_value(c, name, v))
+        axes.append(Axis(name=name, kind=kind, args=ax[kind], values=tuple(canon)))
+    names = [a.name for a in axes]
+    if "scenario.target_speed" in names and "scenario.speed_profile" in names:
+        raise SpecError("axes 'scenario.target_speed' and 'scenario.speed_profile' both set the "
+                        "speed profile; keep one")
+    polar = {"scenario.push.magnitude", "scenario.push.angle"} & set(names)
+    cart = {"scenario.push.force_x", "scenario.push.force_y"} & set(names)
+    if polar and cart:
+        raise SpecError(f"axes {sorted(polar)} and {sorted(cart)} both set the push force; use "
+                        "magnitude/angle or force_x/force_y")
+
+    points = list(itertools.product(*[a.values for a in axes]))
+    point_cfgs = []
+    for pt in points:
+        try:
+            point_cfgs.append(apply_values(base, dict(zip(names, pt))))
+        except configio.ConfigError as e:
+            combo = ", ".join(f"{n}={v!r}" for n, v in zip(names, pt))
+            raise SpecError(f"axes {names}: the combination {combo} is refused: {e}") from None
+    return Spec(path=path, text=text, base_path=base_path, settings=settings, base=base, axes=axes,
+                replicas=replicas, seed=seed, batch=batch, name=title, description=description,
+                points=points, point_cfgs=point_cfgs)
+
+
+def load_spec(path: str | os.PathLike) -> Spec:
+    """Read a spec file; ``base`` is relative to the spec file's folder."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise SpecError(f"cannot read sweep spec {str(p)!r}: {e.strerror or e}") from None
+    return parse_spec(text, base_dir=p.parent, path=str(p))
+
+
+# --------------------------------------------------------------------------- files
+
+
+def _fsync_dir(d: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(d, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _tmp_name(final: Path) -> Path:
+    # A leading dot: pyarrow.dataset (and pandas) skip it, so a half-written file is never read.
+    return final.with_name(f".{final.name}.{os.getpid()}.tmp")
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write JSON to a temp name in the same folder, fsync, rename over ``path``."""
+    tmp = _tmp_name(path)
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=1, default=_json_default)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def _json_default(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (set, tuple)):
+        return list(v)
+    return repr(v)
+
+
+def chunk_path(out: Path, k: int) -> Path:
+    return Path(out) / "chunks" / f"chunk-{k:05d}.parquet"
+
+
+def write_parquet_atomic(table, final: Path) -> None:
+    """Write a table under ``final`` so that no partial file ever carries the final name."""
+    import pyarrow.parquet as pq
+
+    tmp = _tmp_name(final)
+    try:
+        with open(tmp, "wb") as f:
+            pq.write_table(table, f)
+            f.flush()
+            os.fsync(f.fileno())
+        delay = float(os.environ.get(COMMIT_DELAY_ENV, "0") or 0)
+        if delay > 0:
+            time.sleep(delay)
+        os.replace(tmp, final)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(final.parent)
+
+
+def _arrow_type(values):
+    import pyarrow as pa
+
+    vs = list(values)
+    if vs and all(isinstance(v, bool) for v in vs):
+        return pa.bool_(), vs
+    if vs and all(isinstance(v, int) and not isinstance(v, bool) for v in vs):
+        return pa.int64(), vs
+    if vs and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vs):
+        return pa.float64(), [float(v) for v in vs]
+    if vs and all(isinstance(v, str) for v in vs):
+        return pa.string(), vs
+    return pa.string(), [json.dumps(_plain(v)) for v in vs]  # e.g. a speed profile
+
+
+def axis_columns(spec: Spec) -> dict:
+    """Arrow type and stored value of each axis, by name (fixed for the whole sweep)."""
+    out = {}
+    for a in spec.axes:
+        typ, stored = _arrow_type(a.values)
+        out[a.name] = (typ, dict(zip(range(len(a.values)), stored)))
+    return out
+
+
+def rows_table(spec: Spec, walkers: list[Walker], rows: list[dict], chunk: int):
+    """One Arrow table of walker rows: ids, swept values, metrics."""
+    import pyarrow as pa
+
+    cols: dict[str, Any] = {}
+    fields = []
+    ids = {"walker": [w.index for w in walkers], "point": [w.point for w in walkers],
+           "replica": [w.replica for w in walkers], "seed": [w.seed for w in walkers],
+           "chunk": [chunk] * len(walkers)}
+    for key, vals in ids.items():
+        cols[key] = vals
+        fields.append(pa.field(key, pa.int64()))
+    acols = axis_columns(spec)
+    for j, a in enumerate(spec.axes):
+        typ, stored = acols[a.name]
+        idx = [a.values.index(spec.points[w.point][j]) for w in walkers]
+        cols[a.name] = [stored[i] for i in idx]
+        fields.append(pa.field(a.name, typ))
+    metric_keys = [k for k in rows[0] if k != "walker"]
+    for k in metric_keys:
+        if k in cols:
+            raise SweepError(f"metric {k!r} collides with a column name")
+        v0 = rows[0][k]
+        typ = pa.bool_() if isinstance(v0, bool) else pa.int64() if isinstance(v0, int) else pa.float64()
+        cols[k] = [r[k] for r in rows]
+        fields.append(pa.field(k, typ))
+    schema = pa.schema(fields)
+    return pa.Table.from_pydict(cols, schema=schema)
+
+
+def read_rows(out_dir: str | os.PathLike):
+    """All finished rows of a sweep directory as one Arrow table (sorted by walker)."""
+    import pyarrow.dataset as ds
+
+    d = Path(out_dir) / "chunks"
+    if not d.is_dir() or not any(d.glob("chunk-*.parquet")):
+        raise SweepError(f"{out_dir}: no finished chunks under {d}")
+    t = ds.dataset(str(d), format="parquet").to_table()
+    return t.sort_by("walker")
+
+
+# --------------------------------------------------------------------------- provenance
+
+
+def versions() -> dict:
+    import importlib.metadata as md
+    import platform
+
+    out = {"python": platform.python_version()}
+    for mod, dist in (("mujoco", "mujoco"), ("mjx", "mujoco-mjx"), ("jax", "jax"),
+                      ("jaxlib", "jaxlib"), ("numpy", "numpy"), ("pyarrow", "pyarrow"),
+                      ("mjx_walk", "mjx_walk")):
+        try:
+            out[mod] = md.version(dist)
+        except md.PackageNotFoundError:
+            out[mod] = None
+    return out
+
+
+def git_revision() -> dict:
+    here = Path(__file__).resolve().parent
+    info: dict = {"revision": None, "dirty": None}
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
+                             timeout=10)
+        if rev.returncode == 0:
+            info["revision"] = rev.stdout.strip()
+            st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                                capture_output=True, text=True, timeout=10)
+            if st.returncode == 0:
+                info["dirty"] = bool(st.stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return info
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+def new_manifest(spec: Spec, batch: int, digest: str | None = None, git: dict | None = None) -> dict:
+    """The manifest of a fresh sweep directory (chunk timings and sessions still empty)."""
+    import jax
+
+    n = spec.n_walkers
+    return {
+        "format": FORMAT, "created": _now(), "status": "running",
+        "spec_path": spec.path and str(Path(spec.path).resolve()), "spec_text": spec.text,
+        "spec": spec.to_dict(), "digest": digest or spec.digest(),
+        "base_config": configio.to_dict(spec.base), "axes": spec.axis_names,
+        "walkers": n, "points": len(spec.points), "replicas": spec.replicas,
+        "chunk_size": batch, "chunks": math.ceil(n / batch), "duration_s": spec.duration,
+        "ticks": max(1, int(round(spec.duration / spec.base.sim.control_dt))),
+        "versions": versions(), "git": git if git is not None else git_revision(),
+        "device": [str(d) for d in jax.devices()], "platform": jax.devices()[0].platform,
+        "chunk_timings": {}, "sessions": [],
+    }
+
+
+# --------------------------------------------------------------------------- running
+
+
+@dataclasses.dataclass
+class SweepResult:
+    out: Path
+    walkers: int
+    chunks: int
+    chunk_size: int
+    ran: list[int]  # chunks run now
+    skipped: list[int]  # chunks already finished
+    compile_count: int  # compilations of the engine during this call
+    wall_s: float
+    manifest: dict
+
+
+def _lock(out: Path):
+    import fcntl
+
+    f = open(out / ".lock", "w")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise SweepError(f"{out}: another sweep is writing this directory") from None
+    return f
+
+
+def _chunk_done(out: Path, k: int, expect: list[int]) -> bool:
+    import pyarrow.parquet as pq
+
+    p = chunk_path(out, k)
+    if not p.exists():
+        return False
+    try:
+        w = pq.read_table(p, columns=["walker"]).column("walker").to_pylist()
+    except Exception:  # noqa: BLE001 - unreadable: run the chunk again
+        w = None
+    if w != expect:
+        print(f"mjx-walk sweep: {p.name} is unreadable or holds other walkers; running it again",
+              file=sys.stderr)
+        return False
+    return True
+
+
+def stack_params(plist):
+    """Batch per-walker params (host-side stacking, same dtypes as ``Engine.stack``)."""
+    import jax
+    import jax.numpy as jnp
+
+    return jax.tree.map(lambda *xs: jnp.asarray(np.stack([np.asarray(x) for x in xs])), *plist)
+
+
+def chunk_params(eng, spec: Spec, walkers: list[Walker], batch: int):
+    """Params of a chunk's walkers, padded to ``batch`` with copies of the last walker."""
+    by_point = {}
+    plist = []
+    for w in walkers:
+        if w.point not in by_point:
+            by_point[w.point] = eng.params_from_config(spec.point_cfgs[w.point], 0)
+        p = by_point[w.point]
+        plist.append(p.replace(seed=np.uint32(w.seed)))
+    plist += [plist[-1]] * (batch - len(plist))
+    return stack_params(plist)
+
+
+class Progress:
+    """Progress line on a stream: walkers done, walker-steps per second, time left."""
+
+    def __init__(self, stream: TextIO | None, total: int, ticks: int):
+        self.stream, self.total, self.ticks = stream, total, ticks
+        self.tty = bool(stream is not None and hasattr(stream, "isatty") and stream.isatty())
+        self.run_s = 0.0  # running time of finished chunks (compile excluded)
+        self.steps_run = 0
+
+    def line(self, done: int, extra: str = "", final: bool = False) -> None:
+        if self.stream is None:
+            return
+        rate = self.steps_run / self.run_s if self.run_s > 0 else float("nan")
+        left = (self.total - done) * self.ticks / rate if rate == rate and rate > 0 else float("nan")
+        txt = f"  walkers {done}/{self.total}"
+        if rate == rate:
+            txt += f"  {rate:,.0f} walker-steps/s  {_fmt_s(left)} left"
+        if extra:
+            txt += f"  {extra}"
+        if self.tty:
+            print("\r" + txt.ljust(78), end="\n" if final else "", file=self.stream, flush=True)
+        elif final or not extra:
+            print(txt, file=self.stream, flush=True)
+
+
+def _fmt_s(s: float) -> str:
+    if s != s:
+        return "?"
+    if s < 120:
+        return f"{s:.0f} s"
+    if s < 7200:
+        return f"{s / 60:.1f} min"
+    return f"{s / 3600:.1f} h"
+
+
+def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
+              resume: bool = False, engine=None, progress: TextIO | None = None,
+              on_chunk: Callable[[int], None] | None = None) -> SweepResult:
+    """Run (or resume) ``spec`` into ``out_dir``; finished chunks are skipped.
+
+    Raises :class:`SweepError` when ``out_dir`` holds another sweep or a different chunk size.
+    ``engine``: an :class:`~mjx_walk.engine.Engine` for the spec's robot/sim (built if None).
+    """
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    mpath = out / "manifest.json"
+    digest = spec.digest()
+    n = spec.n_walkers
+    old = None
+    if mpath.exists():
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, ValueError) as e:
+            raise SweepError(f"{mpath}: unreadable manifest ({e}); use a new --out") from None
+        if old.get("digest") != digest:
+            raise SweepError(
+                f"{out} holds a different sweep ({old.get('walkers')} walkers of "
+                f"{old.get('spec_path')!r}, hash {str(old.get('digest'))[:12]}; this spec: {n} "
+                f"walkers, hash {digest[:12]}). Not mixing results: use a new --out")
+        if batch is not None and min(batch, n) != old["chunk_size"]:
+            raise SweepError(f"{out} was started with --batch {old['chunk_size']}; resume with "
+                             f"that chunk size (or leave --batch out), or use a new --out")
+        batch = old["chunk_size"]
+    else:
+        if resume:
+            raise SweepError(f"--resume: nothing to resume in {out} (no manifest.json)")
+        cdir = out / "chunks"
+        if cdir.is_dir() and any(cdir.glob("chunk-*.parquet")):
+            raise SweepError(f"{cdir} holds chunk files but {out} has no manifest.json; not mixing "
+                             "results: use a new --out")
+    batch = min(batch or spec.batch or DEFAULT_BATCH, n)
+    if batch < 1:
+        raise SweepError("--batch must be >= 1")
+    (out / "chunks").mkdir(parents=True, exist_ok=True)
+    lock = _lock(out)
+    try:
+        for stale in (out / "chunks").glob(".chunk-*.tmp"):
+            with contextlib.suppress(OSError):
+                stale.unlink()
+        n_chunks = math.ceil(n / batch)
+        walkers = spec.walkers()
+        ticks = max(1, int(round(spec.duration / spec.base.sim.control_dt)))
+        todo = []
+        skipped = []
+        for k in range(n_chunks):
+            ids = list(range(k * batch, min((k + 1) * batch, n)))
+            (skipped if old is not None and _chunk_done(out, k, ids) else todo).append(k)
+        import jax
+
+        git = git_revision()
+        session = {"started": _now(), "pid": os.getpid(), "git": git, "resume": old is not None,
+                   "chunks_todo": len(todo), "device": [str(d) for d in jax.devices()]}
+        if old is not None:
+            man = old
+            if old.get("git", {}).get("revision") != git.get("revision"):
+                print(f"mjx-walk sweep: warning: resuming at git revision {git.get('revision')} "
+                      f"(started at {old.get('git', {}).get('revision')})", file=sys.stderr)
+            man["sessions"].append(session)
+            man["status"] = "running" if todo else "complete"
+        else:
+            man = new_manifest(spec, batch, digest=digest, git=git)
+            man["sessions"].append(session)
+        write_json_atomic(mpath, man)
+
+        prog = Progress(progress, n, ticks)
+        done = sum(min((k + 1) * batch, n) - k * batch for k in skipped)
+        compile0 = None
+        eng = engine
+        if todo:
+            if eng is None:
+                from mjx_walk.engine import Engine
+
+                prog.line(done, "building model")
+                eng = Engine(spec.base)
+            elif (eng.cfg.robot != spec.base.robot) or (eng.cfg.sim != spec.base.sim):
+                raise SweepError("the given engine was built for another robot/sim config")
+            compile0 = eng.compile_count
+        for k in todo:
+            ws = walkers[k * batch:(k + 1) * batch]
+            params = chunk_params(eng, spec, ws, batch)
+            c_before = eng.compile_count
+            label = f"chunk {k + 1}/{n_chunks}"
+            prog.line(done, label + (" (compiling)" if k == todo[0] else ""))
+
+            def cb(sim_t, total, wall, _label=label, _done=done):
+                prog.line(_done, f"{_label}: {sim_t:.1f}/{total:.1f} s simulated")
+
+            res = eng.run(params, spec.duration, record=0, progress=cb if spec.duration >= 5 else None)
+            rows = res.rows[:len(ws)]  # padded walkers dropped
+            write_parquet_atomic(rows_table(spec, ws, rows, k), chunk_path(out, k))
+            compiled_now = eng.compile_count > c_before
+            run_s = res.wall_s - (res.compile_s if compiled_now else 0.0)
+            prog.run_s += max(run_s, 1e-9)
+            prog.steps_run += len(ws) * res.ticks
+            done += len(ws)
+            man["chunk_timings"][f"{k:05d}"] = {
+                "walkers": len(ws), "padded": batch - len(ws), "wall_s": res.wall_s,
+                "compile_s": res.compile_s if compiled_now else 0.0, "run_s": run_s,
+                "walker_steps_per_s": len(ws) * res.ticks / max(run_s, 1e-9),
+                "finished": _now(), "session": len(man["sessions"]) - 1}
+            man["chunks_done"] = len(man["chunk_timings"])
+            if k == todo[-1]:
+                man["status"] = "complete"
+            session["compile_count"] = eng.compile_count - compile0
+            man["updated"] = _now()
+            write_json_atomic(mpath, man)
+            prog.line(done, label)
+            if on_chunk is not None:
+                on_chunk(k)
+        if todo:
+            prog.line(done, final=True)
+        man["status"] = "complete"
+        man["updated"] = _now()
+        write_json_atomic(mpath, man)
+    finally:
+        lock.close()
+    return SweepResult(out=out, walkers=n, chunks=n_chunks, chunk_size=batch, ran=todo,
+                       skipped=skipped, compile_count=(eng.compile_count - compile0) if todo else 0,
+                       wall_s=time.perf_counter() - t_start, manifest=man)

@@ -1,0 +1,91 @@
+"""``mjx-walk sweep`` and ``mjx-walk report``: the command-line edge of sweeps and reports."""
+
+from __future__ import annotations
+
+import sys
+
+
+def register(sub) -> None:
+    """Add the ``sweep`` and ``report`` subcommands to the ``mjx-walk`` parser."""
+    s = sub.add_parser(
+        "sweep", help="run a parameter sweep (sweeps/*.toml) into Parquet chunks (resumable)",
+        description="Expand a sweep spec to walkers, run them in chunks of at most --batch walkers "
+                    "through one compiled rollout, write DIR/chunks/chunk-NNNNN.parquet (one row "
+                    "per walker) and DIR/manifest.json. A rerun into the same DIR skips finished "
+                    "chunks; a different spec in the same DIR is refused.")
+    s.add_argument("spec", help="sweep spec (TOML, see sweeps/)")
+    s.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    s.add_argument("--batch", type=int, metavar="B",
+                   help="walkers per chunk (default: the spec's batch, else 256; capped at the "
+                        "walker count)")
+    s.add_argument("--resume", action="store_true",
+                   help="continue the sweep already in DIR (refused if DIR holds none)")
+    s.add_argument("--dry-run", action="store_true",
+                   help="check and expand the spec, print the walker count, run nothing")
+    s.set_defaults(func=cmd_sweep)
+
+    r = sub.add_parser(
+        "report", help="heat maps / line plots and a ranked table of a sweep directory",
+        description="Reads DIR/chunks and DIR/manifest.json; writes PNGs and best.csv to "
+                    "DIR/report/ and prints the best settings.")
+    r.add_argument("dir", metavar="DIR", help="a sweep output directory")
+    r.add_argument("--x", metavar="NAME", help="swept parameter on the x axis (default: first axis)")
+    r.add_argument("--y", metavar="NAME", help="swept parameter on the y axis (default: second axis)")
+    r.add_argument("--top", type=int, default=10, metavar="N", help="rows of the printed table")
+    r.set_defaults(func=cmd_report)
+
+
+def cmd_sweep(a) -> int:
+    """Run a sweep; exit 2 on a bad spec or a refused output directory."""
+    from mjx_walk import sweep
+
+    if a.batch is not None and a.batch < 1:
+        print("mjx-walk sweep: --batch must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        spec = sweep.load_spec(a.spec)
+    except sweep.SpecError as e:
+        print(f"mjx-walk sweep: spec error: {e}", file=sys.stderr)
+        return 2
+    axes = ", ".join(f"{ax.name} ({len(ax.values)})" for ax in spec.axes) or "none"
+    print(f"mjx-walk sweep {spec.name}: {spec.n_walkers} walkers = {len(spec.points)} points x "
+          f"{spec.replicas} replicas; axes: {axes}; {spec.duration:g} s simulated each",
+          file=sys.stderr)
+    if a.dry_run:
+        print(spec.n_walkers)
+        return 0
+    from mjx_walk import engine
+
+    engine.enable_compilation_cache()
+    try:
+        res = sweep.run_sweep(spec, a.out, batch=a.batch, resume=a.resume, progress=sys.stderr)
+    except sweep.SweepError as e:
+        print(f"mjx-walk sweep: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\nmjx-walk sweep: interrupted; finished chunks are kept, rerun with --resume",
+              file=sys.stderr)
+        return 130
+    t = res.manifest["chunk_timings"]
+    rate = sum(v["walkers"] for v in t.values()) * res.manifest["ticks"] / max(
+        sum(v["run_s"] for v in t.values()), 1e-9)
+    print(f"mjx-walk sweep: {res.walkers} walkers in {res.chunks} chunk(s) of {res.chunk_size}: "
+          f"{len(res.ran)} run, {len(res.skipped)} already done; {res.compile_count} compilation(s); "
+          f"{res.wall_s:.1f} s; {rate:,.0f} walker-steps/s", file=sys.stderr)
+    print(f"rows: {res.out / 'chunks'}  manifest: {res.out / 'manifest.json'}")
+    return 0
+
+
+def cmd_report(a) -> int:
+    """Draw a sweep directory's report; exit 2 on a missing directory or an unknown axis."""
+    from mjx_walk import report
+
+    try:
+        rep = report.sweep_report(a.dir, x=a.x, y=a.y, top=a.top)
+    except report.ReportError as e:
+        print(f"mjx-walk report: {e}", file=sys.stderr)
+        return 2
+    print(rep.table_text)
+    for p in rep.files:
+        print(f"wrote {p}")
+    return 0

@@ -192,7 +192,7 @@ def main(argv=None) -> int:
     if getattr(a, "config", None) and not os.path.exists(a.config):
         print(f"mjx-walk: config file not found: {a.config}", file=sys.stderr)
         return 2
-    if getattr(a, "walkers", None) is not None and a.walkers < 1:
+    if isinstance(getattr(a, "walkers", None), int) and a.walkers < 1:
         print("mjx-walk: --walkers must be >= 1", file=sys.stderr)
         return 2
     try:

@@ -155,8 +155,7 @@ def heat_map(path: Path, mat: np.ndarray, xs: list, ys: list, xname: str, yname:
 
     fig = _figure(max(5.0, 0.45 * len(xs) + 3.0), max(4.0, 0.35 * len(ys) + 2.5))
     ax = fig.add_subplot(111)
-    cm = matplotlib.colormaps[cmap].copy()
-    cm.set_bad("0.85")
+    cm = matplotlib.colormaps[cmap].with_extremes(bad="0.85")
     m = np.ma.masked_invalid(mat)
     im = ax.imshow(m, origin="lower", aspect="auto", cmap=cm, vmin=vmin, vmax=vmax,
                    interpolation="nearest")
@@ -169,14 +168,14 @@ def heat_map(path: Path, mat: np.ndarray, xs: list, ys: list, xname: str, yname:
     if unit:
         cb.set_label(unit)
     if mat.size <= 225:
-        lo, hi = im.get_clim()
         for (iy, ix), v in np.ndenumerate(mat):
             if not np.isfinite(v):
                 ax.text(ix, iy, "n/a", ha="center", va="center", fontsize=7, color="0.4")
                 continue
-            frac = (v - lo) / (hi - lo) if hi > lo else 0.5
+            r, g, b, _ = cm(im.norm(v))
+            dark = 0.2126 * r + 0.7152 * g + 0.0722 * b < 0.5  # luminance of the cell colour
             ax.text(ix, iy, _fmt_val(float(v)), ha="center", va="center", fontsize=7,
-                    color="white" if frac < 0.45 else "black")
+                    color="white" if dark else "black")
     if note:
         fig.text(0.01, 0.01, note, fontsize=7, color="0.3")
     fig.tight_layout(rect=(0, 0.03 if note else 0, 1, 1))
@@ -286,7 +285,8 @@ def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int =
         cell = {k: group_stats(cols, idx) for k, idx in groups(cols, [x, y])}
         per = [c["walkers"] for c in cell.values()]
         others = [a for a in axes if a not in (x, y)]
-        note = (f"{man['spec'].get('name', '')}: {min(per)}-{max(per)} walkers per cell"
+        per_txt = f"{min(per)}" if min(per) == max(per) else f"{min(per)}-{max(per)}"
+        note = (f"{man['spec'].get('name', '')}: {per_txt} walkers per cell"
                 + (f", averaged over {', '.join(others)}" if others else "")
                 + f"; {dur:g} s simulated{partial}")
         for key, title, cmap, vmin, vmax, scale, unit in HEATS:

@@ -705,7 +705,8 @@ class Progress:
         self.run_s = 0.0  # running time of finished chunks (compile excluded)
         self.steps_run = 0
 
-    def line(self, done: int, extra: str = "", final: bool = False) -> None:
+    def line(self, done: int, extra: str = "", final: bool = False, always: bool = False) -> None:
+        """Redraw the line (a terminal); elsewhere print only ``always`` / ``final`` lines."""
         if self.stream is None:
             return
         rate = self.steps_run / self.run_s if self.run_s > 0 else float("nan")
@@ -717,7 +718,7 @@ class Progress:
             txt += f"  {extra}"
         if self.tty:
             print("\r" + txt.ljust(78), end="\n" if final else "", file=self.stream, flush=True)
-        elif final or not extra:
+        elif always:
             print(txt, file=self.stream, flush=True)
 
 
@@ -731,18 +732,9 @@ def _fmt_s(s: float) -> str:
     return f"{s / 3600:.1f} h"
 
 
-def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
-              resume: bool = False, engine=None, progress: TextIO | None = None,
-              on_chunk: Callable[[int], None] | None = None) -> SweepResult:
-    """Run (or resume) ``spec`` into ``out_dir``; finished chunks are skipped.
-
-    Raises :class:`SweepError` when ``out_dir`` holds another sweep or a different chunk size.
-    ``engine``: an :class:`~mjx_walk.engine.Engine` for the spec's robot/sim (built if None).
-    """
-    t_start = time.perf_counter()
-    out = Path(out_dir)
+def _check_dir(out: Path, spec: Spec, digest: str, batch: int | None) -> tuple[dict | None, int]:
+    """The existing manifest (None for a fresh directory) and the chunk size to use."""
     mpath = out / "manifest.json"
-    digest = spec.digest()
     n = spec.n_walkers
     old = None
     if mpath.exists():
@@ -758,21 +750,42 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
         if batch is not None and min(batch, n) != old["chunk_size"]:
             raise SweepError(f"{out} was started with --batch {old['chunk_size']}; resume with "
                              f"that chunk size (or leave --batch out), or use a new --out")
-        batch = old["chunk_size"]
-    else:
-        if resume:
-            raise SweepError(f"--resume: nothing to resume in {out} (no manifest.json)")
-        cdir = out / "chunks"
-        if cdir.is_dir() and any(cdir.glob("chunk-*.parquet")):
-            raise SweepError(f"{cdir} holds chunk files but {out} has no manifest.json; not mixing "
-                             "results: use a new --out")
+        return old, old["chunk_size"]
+    cdir = out / "chunks"
+    if cdir.is_dir() and any(cdir.glob("chunk-*.parquet")):
+        raise SweepError(f"{cdir} holds chunk files but {out} has no manifest.json; not mixing "
+                         "results: use a new --out")
     batch = min(batch or spec.batch or DEFAULT_BATCH, n)
     if batch < 1:
         raise SweepError("--batch must be >= 1")
+    return None, batch
+
+
+def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
+              resume: bool = False, engine=None, progress: TextIO | None = None,
+              on_chunk: Callable[[int], None] | None = None) -> SweepResult:
+    """Run (or resume) ``spec`` into ``out_dir``; finished chunks are skipped.
+
+    Raises :class:`SweepError` when ``out_dir`` holds another sweep or a different chunk size.
+    ``engine``: an :class:`~mjx_walk.engine.Engine` for the spec's robot/sim (built if None).
+    """
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    mpath = out / "manifest.json"
+    digest = spec.digest()
+    n = spec.n_walkers
+    if resume and not mpath.exists():
+        raise SweepError(f"--resume: nothing to resume in {out} (no manifest.json)")
     (out / "chunks").mkdir(parents=True, exist_ok=True)
-    lock = _lock(out)
+    lock = _lock(out)  # held until the end: one writer per directory
     try:
-        for stale in (out / "chunks").glob(".chunk-*.tmp"):
+        old, batch = _check_dir(out, spec, digest, batch)
+    except BaseException:
+        lock.close()
+        raise
+    try:
+        stale_files = [*(out / "chunks").glob(".chunk-*.tmp"), *out.glob(".manifest.json.*.tmp")]
+        for stale in stale_files:  # left by a killed writer (we hold the lock: none is running)
             with contextlib.suppress(OSError):
                 stale.unlink()
         n_chunks = math.ceil(n / batch)
@@ -842,10 +855,10 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
             session["compile_count"] = eng.compile_count - compile0
             man["updated"] = _now()
             write_json_atomic(mpath, man)
-            prog.line(done, label)
+            prog.line(done, label + " done", always=True)
             if on_chunk is not None:
                 on_chunk(k)
-        if todo:
+        if todo and prog.tty:
             prog.line(done, final=True)
         man["status"] = "complete"
         man["updated"] = _now()

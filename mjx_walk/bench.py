@@ -1,0 +1,312 @@
+"""``mjx-walk bench``: throughput of the whole walker (controller + physics) and of physics alone.
+
+Measures, after a warm-up and over several repeats (median): walker-steps per second of the
+whole walker and of physics alone for the same model, the stock MJX humanoid's physics rate for
+reference, compile time (cold, and warm through the persistent cache in a fresh process), peak
+device memory per walker, and with ``--cpu-peer`` the same model stepped by ``mujoco.batch`` on
+every CPU core (physics only, joint PD torques computed in numpy). An edge module.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _versions() -> dict:
+    import jax
+    import mujoco
+
+    try:
+        from importlib.metadata import version
+
+        mjx_v = version("mujoco-mjx")
+    except Exception:  # pragma: no cover
+        mjx_v = "?"
+    return {"mujoco": mujoco.__version__, "mujoco-mjx": mjx_v, "jax": jax.__version__,
+            "python": platform.python_version()}
+
+
+def _device() -> str:
+    import jax
+
+    d = jax.devices()[0]
+    return getattr(d, "device_kind", d.platform)
+
+
+def _peak_bytes() -> int | None:
+    import jax
+
+    try:
+        st = jax.devices()[0].memory_stats()
+        return int(st.get("peak_bytes_in_use", 0)) if st else None
+    except Exception:
+        return None
+
+
+def _median_rate(fn, arg, steps_per_call: int, walkers: int, repeats: int):
+    """Run ``fn`` repeatedly (output fed back), return median walker-steps/s and per-call times."""
+    import jax
+
+    times = []
+    x = arg
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        x = fn(*x) if isinstance(x, tuple) else fn(x)
+        jax.block_until_ready(x)
+        times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    return walkers * steps_per_call / med, times
+
+
+def physics_only_fn(mj_model, steps: int, standing_q=None):
+    """jit(scan(vmap(mjx.step))) with a joint PD law to a fixed posture (the trivial law)."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    mx = mjx.put_model(mj_model, impl="jax")
+    nu = mj_model.nu
+    qadr = np.array([mj_model.jnt_qposadr[mj_model.actuator_trnid[i, 0]] for i in range(nu)])
+    dadr = np.array([mj_model.jnt_dofadr[mj_model.actuator_trnid[i, 0]] for i in range(nu)])
+    q0 = jnp.asarray(standing_q[qadr] if standing_q is not None else np.zeros(nu), jnp.float32)
+    gear = jnp.asarray(mj_model.actuator_gear[:, 0], jnp.float32)
+
+    def step(d):
+        u = (100.0 * (q0 - d.qpos[qadr]) - 5.0 * d.qvel[dadr]) / gear
+        return mjx.step(mx, d.replace(ctrl=u))
+
+    def rollout(d):
+        return jax.lax.scan(lambda d, _: (jax.vmap(step)(d), None), d, None, length=steps)[0]
+
+    def init(n):
+        d0 = mjx.make_data(mx, impl="jax")
+        if standing_q is not None:
+            d0 = d0.replace(qpos=jnp.asarray(standing_q, jnp.float32))
+        return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape).copy(), d0)
+
+    return jax.jit(rollout, donate_argnums=0), init
+
+
+def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=None) -> dict:
+    """Physics-only rate for one model at one batch size."""
+    import jax
+
+    fn, init = physics_only_fn(mj_model, steps, standing_q)
+    d = init(walkers)
+    t0 = time.perf_counter()
+    d = fn(d)
+    jax.block_until_ready(d)
+    compile_s = time.perf_counter() - t0
+    d = fn(d)  # the output's dtypes (no weak types) can retrace once: keep that out of the timing
+    jax.block_until_ready(d)
+    rate, times = _median_rate(fn, d, steps, walkers, repeats)
+    return {"rate": rate, "compile_s": compile_s, "times": times}
+
+
+def bench_walker(cfg, walkers: int, steps: int, repeats: int) -> dict:
+    """Whole-walker rate (controller + physics), through the engine's jitted segment."""
+    import jax
+
+    from mjx_walk import engine as engine_mod
+
+    eng = engine_mod.Engine(cfg)
+    params = eng.batch_params(cfg, walkers)
+    ws = eng.init(params)
+    fn = eng.segment_fn(1, steps, 0)
+    t_end = jax.numpy.float32(1e9)
+    t0 = time.perf_counter()
+    ws, _ = fn(params, ws, t_end)
+    jax.block_until_ready(ws.tick)
+    compile_s = time.perf_counter() - t0
+    ws, _ = fn(params, ws, t_end)
+    jax.block_until_ready(ws.tick)
+    peak = _peak_bytes()
+    times = []
+    for _ in range(repeats):
+        t1 = time.perf_counter()
+        ws, _ = fn(params, ws, t_end)
+        jax.block_until_ready(ws.tick)
+        times.append(time.perf_counter() - t1)
+    med = statistics.median(times)
+    return {"rate": walkers * steps * eng.substeps / med, "tick_rate": walkers * steps / med,
+            "compile_s": compile_s, "times": times, "peak_bytes": peak,
+            "fell": float(np.mean(np.asarray(ws.acc.fell)))}
+
+
+def bench_cpu_peer(mj_model, walkers: int, steps: int, repeats: int, standing_q=None) -> dict:
+    """The same model stepped by ``mujoco.batch`` on every CPU core (physics only)."""
+    import mujoco
+    from mujoco import batch as mjbatch
+
+    nthread = os.cpu_count() or 1
+    b = mjbatch.Batch(mj_model, nsim=walkers, nthread=nthread)
+    nu = mj_model.nu
+    qadr = np.array([mj_model.jnt_qposadr[mj_model.actuator_trnid[i, 0]] for i in range(nu)])
+    dadr = np.array([mj_model.jnt_dofadr[mj_model.actuator_trnid[i, 0]] for i in range(nu)])
+    qpos, qvel, ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+    if standing_q is not None:
+        qpos[:] = standing_q
+    q0 = standing_q[qadr] if standing_q is not None else np.zeros(nu)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            ctrl[:] = 100.0 * (q0 - qpos[:, qadr]) - 5.0 * qvel[:, dadr]
+            b.step()
+        times.append(time.perf_counter() - t0)
+    del mujoco
+    return {"rate": walkers * steps / statistics.median(times), "nthread": nthread, "times": times}
+
+
+def stock_humanoid_model():
+    """The stock MJX humanoid (27 DoF) shipped with mujoco-mjx's test data, 5 ms, 1 Newton iteration."""
+    import mujoco
+    from mujoco import mjx
+
+    path = os.path.join(os.path.dirname(mjx.__file__), "test_data", "humanoid", "humanoid.xml")
+    m = mujoco.MjModel.from_xml_path(path)
+    m.opt.timestep = 0.005
+    m.opt.iterations = 1
+    return m
+
+
+def warm_start_seconds(config_path: str | None, sets: list[str], walkers: int) -> float:
+    """Seconds a fresh process needs to reach its first completed control tick (cache warm)."""
+    code = ("import time,sys; t0=time.perf_counter(); import logging; logging.disable(logging.WARNING);"
+            "from mjx_walk import config, engine; engine.enable_compilation_cache();"
+            f"cfg=config.load({config_path!r}, {sets!r}); e=engine.Engine(cfg);"
+            f"r=e.run(e.batch_params(cfg,{walkers}), e.ctrl_dt); print(time.perf_counter()-t0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-2000:])
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, physics_only=False,
+              cpu_peer=False, stock=True, warm=True) -> list[dict]:
+    """All measurements for each batch size; one row per batch size."""
+    from mjx_walk import robot
+
+    rows = []
+    model = robot.build_model(cfg.robot, cfg.sim.physics())
+    q_stand = robot.standing_qpos(cfg.robot)
+    stock_m = stock_humanoid_model() if stock else None
+    for n in walkers_list:
+        row = {"walkers": n, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
+               "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations}
+        ph = bench_physics(model, n, steps, repeats, q_stand)
+        row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"])
+        if not physics_only:
+            wk = bench_walker(cfg, n, steps, repeats)
+            row.update(walker_rate=wk["rate"], walker_compile_s=wk["compile_s"],
+                       ratio_walker_physics=wk["rate"] / ph["rate"],
+                       peak_bytes_per_walker=(wk["peak_bytes"] / n) if wk["peak_bytes"] else None,
+                       fell_fraction=wk["fell"])
+        if stock_m is not None:
+            st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy())
+            row.update(stock_physics_rate=st["rate"])
+        if cpu_peer:
+            cp = bench_cpu_peer(model, min(n, 4096), max(steps // 4, 10), max(1, repeats // 2), q_stand)
+            row.update(cpu_peer_rate=cp["rate"], cpu_threads=cp["nthread"])
+            if "walker_rate" in row:
+                row["ratio_walker_cpu"] = row["walker_rate"] / cp["rate"]
+        rows.append(row)
+        print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}),
+              file=sys.stderr, flush=True)
+    if warm:
+        rows[0]["warm_first_step_s"] = warm_start_seconds(config_path, list(sets), walkers_list[0])
+    return rows
+
+
+def format_rows(rows: list[dict]) -> str:
+    """Plain table of the measurements (M steps/s)."""
+    cols = [("walkers", "walkers", "{:d}"), ("physics_rate", "physics M/s", "{:.3f}"),
+            ("walker_rate", "walker M/s", "{:.3f}"), ("ratio_walker_physics", "walker/phys", "{:.2f}"),
+            ("stock_physics_rate", "stock M/s", "{:.3f}"), ("cpu_peer_rate", "cpu M/s", "{:.3f}"),
+            ("ratio_walker_cpu", "walker/cpu", "{:.1f}"), ("walker_compile_s", "jit s", "{:.1f}"),
+            ("peak_bytes_per_walker", "B/walker", "{:.0f}")]
+    head = "  ".join(f"{h:>12}" for _, h, _ in cols)
+    out = [head]
+    for r in rows:
+        cells = []
+        for k, _, f in cols:
+            v = r.get(k)
+            if v is None:
+                cells.append(f"{'-':>12}")
+            else:
+                v = v / 1e6 if k.endswith("rate") else v
+                cells.append(f"{f.format(v):>12}")
+        out.append("  ".join(cells))
+    return "\n".join(out)
+
+
+def markdown_rows(rows: list[dict], cmd: str) -> str:
+    """Markdown table rows for docs/benchmarks.md."""
+    v = _versions()
+    dev = _device()
+    lines = []
+    for r in rows:
+        def g(k, scale=1.0, f="{:.3f}"):
+            x = r.get(k)
+            return "-" if x is None else f.format(x / scale)
+        lines.append(
+            f"| {time.strftime('%Y-%m-%d')} | {dev} | mujoco {v['mujoco']}, mjx {v['mujoco-mjx']}, jax {v['jax']} "
+            f"| {r['walkers']} | {r['dt_ms']:g} ms, newton {r['iterations']}/{r['ls_iterations']} "
+            f"| {g('physics_rate', 1e6)} | {g('walker_rate', 1e6)} | {g('ratio_walker_physics', f='{:.2f}')} "
+            f"| {g('stock_physics_rate', 1e6)} | {g('cpu_peer_rate', 1e6)} | {g('walker_compile_s', f='{:.1f}')} "
+            f"| {g('warm_first_step_s', f='{:.1f}')} | {g('peak_bytes_per_walker', f='{:.0f}')} | `{cmd}` |")
+    return "\n".join(lines)
+
+
+def cmd_bench(a) -> int:
+    """Entry of ``mjx-walk bench``."""
+    from mjx_walk import cli, engine
+
+    try:
+        walkers = [int(x) for x in a.walkers.split(",") if x.strip()]
+    except ValueError:
+        raise cli.UsageError(f"--walkers must be a comma-separated list of integers, got {a.walkers!r}")
+    if not walkers or min(walkers) < 1:
+        raise cli.UsageError("--walkers needs at least one batch size >= 1")
+    if a.steps < 1 or a.repeats < 1:
+        raise cli.UsageError("--steps and --repeats must be >= 1")
+    cfg = cli._load_config(a.config, a.set)
+    engine.enable_compilation_cache()
+    rows = run_bench(cfg, a.config, a.set, walkers, a.steps, a.repeats, physics_only=a.physics_only,
+                     cpu_peer=a.cpu_peer, stock=not a.no_stock, warm=not a.no_warm)
+    print(f"device: {_device()}  versions: {_versions()}")
+    print(format_rows(rows))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"device": _device(), "versions": _versions(), "rows": rows}, f, indent=1)
+    if a.append:
+        cmd = "mjx-walk bench " + " ".join(sys.argv[2:])
+        with open(a.append, "a") as f:
+            f.write(markdown_rows(rows, cmd) + "\n")
+        print(f"appended {len(rows)} row(s) to {a.append}")
+    return 0
+
+
+def register(sub) -> None:
+    """Add the ``bench`` subcommand."""
+    b = sub.add_parser("bench", help="measure walker-steps/s of the whole walker and of physics alone")
+    b.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in defaults)")
+    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    b.add_argument("--walkers", default="1024,4096,16384,32768,65536", help="batch sizes, comma-separated")
+    b.add_argument("--steps", type=int, default=200, help="control ticks per timed call")
+    b.add_argument("--repeats", type=int, default=5, help="timed calls (median reported)")
+    b.add_argument("--physics-only", action="store_true", help="skip the whole-walker measurement")
+    b.add_argument("--cpu-peer", action="store_true", help="also step the model with mujoco.batch on all CPU cores")
+    b.add_argument("--no-stock", action="store_true", help="skip the stock MJX humanoid reference")
+    b.add_argument("--no-warm", action="store_true", help="skip the warm-cache first-step timing")
+    b.add_argument("--json", help="write all numbers to this JSON file")
+    b.add_argument("--append", help="append Markdown rows to this file (e.g. docs/benchmarks.md)")
+    b.set_defaults(func=cmd_bench)

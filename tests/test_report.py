@@ -1,0 +1,151 @@
+"""Reports: heat maps / line plots / ranked CSV from sweep rows, and the Fig. 7 panels."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from mjx_walk import cli, report, sweep
+from mjx_walk import engine as engine_mod
+
+engine_mod.enable_compilation_cache()
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _metrics(fell: bool, rms: float, t: float) -> dict:
+    nan = float("nan")
+    return {"walker": 0, "fell": fell, "t_fall": t if fell else -1.0, "diverged": False,
+            "time": t, "distance": 0.5 * t, "steps": 3, "steady_steps": 0 if math.isnan(rms) else 2,
+            "speed_err_mean": rms / 2, "speed_err_rms": rms, "speed_err_max": rms,
+            "speed_max": nan, "speed_min": nan, "step_length_mean": 0.3, "step_length_std": 0.01,
+            "push_dir_err_mean_deg": 5.0, "push_dir_err_max_deg": 9.0, "cap_activations": 0,
+            "unload_ticks": 0, "unload_longest_s": 0.0, "cost_of_transport": 0.4}
+
+
+def fake_sweep(tmp_path, text, metric_fn, batch=4):
+    """A sweep directory with synthetic rows (no simulation): metric_fn(values, replica) -> dict."""
+    spec = sweep.parse_spec(text)
+    out = tmp_path / "sw"
+    (out / "chunks").mkdir(parents=True)
+    man = sweep.new_manifest(spec, batch)
+    ws = spec.walkers()
+    for k in range(math.ceil(len(ws) / batch)):
+        part = ws[k * batch:(k + 1) * batch]
+        rows = [metric_fn(spec.walker_values(w.index), w.replica) for w in part]
+        sweep.write_parquet_atomic(sweep.rows_table(spec, part, rows, k), sweep.chunk_path(out, k))
+    man["status"] = "complete"
+    sweep.write_json_atomic(out / "manifest.json", man)
+    return spec, out
+
+
+GRID = '''
+replicas = 2
+settings = { "scenario.duration" = 2.0 }
+[[axis]]
+name = "controller.k1"
+values = [100.0, 200.0, 300.0]
+[[axis]]
+name = "controller.k2"
+values = [10.0, 20.0]
+[[axis]]
+name = "scenario.init_speed"
+values = [0.3, 0.4]
+'''
+
+
+def grid_metrics(v, replica):
+    k1, k2 = v["controller.k1"], v["controller.k2"]
+    # k1 = 100 falls (replica 1 later); k1 = 200 survives with the smallest error at k2 = 10
+    if k1 == 100.0:
+        return _metrics(True, float("nan"), 0.5 + 0.5 * replica)
+    fell = k1 == 300.0 and replica == 1
+    return _metrics(fell, k1 * k2 / 1e5, 1.2 if fell else 1.999)
+
+
+def test_report_writes_heat_maps_line_plots_and_ranked_csv(tmp_path, capsys):
+    spec, out = fake_sweep(tmp_path, GRID, grid_metrics)
+    assert cli.main(["report", str(out), "--top", "3"]) == 0
+    printed = capsys.readouterr().out
+    rdir = out / "report"
+    heats = sorted(p.name for p in rdir.glob("heat_*.png"))
+    assert heats == sorted(f"heat_{k}__controller.k1__controller.k2.png"
+                           for k in ("survival", "speed_err_abs", "t_fall_mean"))
+    lines = sorted(p.name for p in rdir.glob("line__*.png"))
+    assert lines == sorted(f"line__{a}.png" for a in spec.axis_names)
+    for p in rdir.glob("*.png"):
+        assert p.read_bytes()[:8] == PNG and p.stat().st_size > 5000
+    with open(rdir / "best.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(spec.points) == 12
+    best = rows[0]
+    assert (float(best["controller.k1"]), float(best["controller.k2"])) == (200.0, 10.0)
+    assert float(best["survival"]) == 1.0 and int(best["walkers"]) == 2
+    surv = [float(r["survival"]) for r in rows]
+    assert surv == sorted(surv, reverse=True)
+    # the k1 = 100 points: nobody survives, no speed error; ties broken by time standing
+    assert {r["controller.k1"] for r in rows[-4:]} == {"100.0"} and rows[-1]["speed_err_rms"] == ""
+    assert "rank" in printed and "200" in printed and printed.count("\n") >= 5
+
+
+def test_heat_map_cells_average_the_other_axes(tmp_path):
+    spec, out = fake_sweep(tmp_path, GRID, grid_metrics)
+    import pyarrow.dataset as ds
+
+    cols = report._columns(ds.dataset(str(out / "chunks")).to_table())
+    cell = {k: report.group_stats(cols, idx) for k, idx in report.groups(cols, ["controller.k1", "controller.k2"])}
+    assert cell[(100.0, 10.0)]["survival"] == 0.0 and cell[(100.0, 10.0)]["t_fall_mean"] == pytest.approx(0.75)
+    assert cell[(300.0, 20.0)]["survival"] == 0.5 and cell[(300.0, 20.0)]["walkers"] == 4
+    assert cell[(200.0, 20.0)]["speed_err_abs"] == pytest.approx(200 * 20 / 1e5 / 2)
+    assert math.isnan(cell[(200.0, 20.0)]["t_fall_mean"])  # none fell
+
+
+def test_one_axis_gives_a_line_plot_and_bad_axis_names_exit_2(tmp_path, capsys):
+    text = 'settings = { "scenario.duration" = 2.0 }\n[[axis]]\nname = "controller.k_vf"\nlogspace = [1, 4, 3]\n'
+    spec, out = fake_sweep(tmp_path, text, lambda v, r: _metrics(v["controller.k_vf"] > 3, 0.1, 1.0))
+    rep = report.sweep_report(out)
+    assert [p.name for p in rep.files] == ["line__controller.k_vf.png", "best.csv"]
+    assert rep.ranked[0]["survival"] == 1.0 and rep.ranked[-1]["controller.k_vf"] == 4.0
+    assert cli.main(["report", str(out), "--x", "controller.kvf"]) == 2
+    err = capsys.readouterr().err
+    assert "did you mean 'controller.k_vf'" in err and "Traceback" not in err
+    assert cli.main(["report", str(tmp_path / "nowhere")]) == 2
+
+
+# --------------------------------------------------------------------------- Fig. 7
+
+
+def fake_frames(n=600, steps=True, dt=0.01):
+    """A walking-like trajectory: a step every 0.5 s, DSP with a push in its first 0.1 s."""
+    t = np.arange(n) * dt
+    step = (t // 0.5).astype(int) if steps else np.zeros(n, int)
+    in_step = t % 0.5
+    phase = np.where(in_step < 0.12, 3, 0) if steps else np.zeros(n, int)
+    f_des = np.where((phase == 3) & (in_step < 0.1), 60.0 + step, 0.0)
+    col = lambda a: np.asarray(a)[:, None]  # (n_frames, n_recorded=1)
+    out = SimpleNamespace(f_des=col(f_des), f_push_actual=col(f_des * 0.9 + 2),
+                          push_dir_err=col(np.where(f_des > 0, 0.1, 0.0)))
+    return SimpleNamespace(t=col(t), step=col(step), phase=col(phase), v_target=col(0.5 + 0 * t),
+                           v_torso=col(0.5 + 0.05 * np.sin(6 * t)), v_step=col(0.48 + 0.01 * step),
+                           step_length=col(0.3 + 0.001 * step), f_step=col(60.0 + step), out=out)
+
+
+@pytest.mark.parametrize("kind", ["walking", "no_steps", "none", "npz_mapping"])
+def test_fig7_draws_all_panels_or_notes(tmp_path, kind):
+    from mjx_walk import config
+
+    cfg = config.load(None, [])
+    frames = {"walking": fake_frames(), "no_steps": fake_frames(steps=False), "none": None,
+              "npz_mapping": None}[kind]
+    if kind == "npz_mapping":  # flat names as `mjx-walk run` saves trajectory.npz
+        fr = fake_frames(n=40)
+        frames = {k: getattr(fr, k) for k in ("t", "step", "phase", "v_target", "v_torso", "v_step",
+                                              "step_length", "f_step")}
+        frames.update({f"out.{k}": getattr(fr.out, k) for k in ("f_des", "f_push_actual", "push_dir_err")})
+    p = report.fig7(frames, cfg, tmp_path / "fig7.png")
+    assert p.read_bytes()[:8] == PNG and p.stat().st_size > 20000

@@ -1,0 +1,301 @@
+"""Sweeps: spec expansion and refusals, rows = single-walker runs, one compilation with a padded
+last chunk, atomic chunks that survive SIGKILL and resume."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+import pytest
+
+from mjx_walk import cli, config, sweep
+from mjx_walk import engine as engine_mod
+from mjx_walk.sweep import SpecError, parse_spec
+
+engine_mod.enable_compilation_cache()
+
+ROOT = Path(__file__).resolve().parents[1]
+# Same robot/sim as the other test modules (built-in defaults) and 0.3 s: the persistent cache
+# holds the (3 walkers, 0.3 s) rollout once for all of them.
+TINY = '''
+seed = 4
+settings = { "scenario.duration" = 0.3, "scenario.init_noise" = 0.02 }
+'''
+B = 3
+
+
+def spec_of(text: str, base_dir=ROOT):
+    return parse_spec(TINY + text, base_dir=base_dir)
+
+
+# --------------------------------------------------------------------------- expansion
+
+
+def test_grid_is_the_product_with_replicas_and_seeds():
+    s = parse_spec('''
+replicas = 2
+[settings.scenario]
+duration = 0.3
+seed = 100
+[[axis]]
+name = "controller.k1"
+values = [50, 100]
+[[axis]]
+name = "scenario.init_speed"
+values = [0.2, 0.3, 0.4]
+''')
+    assert s.n_walkers == 2 * 3 * 2 and len(s.points) == 6
+    assert s.points == [(50.0, 0.2), (50.0, 0.3), (50.0, 0.4), (100.0, 0.2), (100.0, 0.3), (100.0, 0.4)]
+    ws = s.walkers()
+    assert [w.index for w in ws] == list(range(12))
+    assert [(w.point, w.replica) for w in ws[:4]] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert [w.seed for w in ws] == [100 + i for i in range(12)]  # seed = base seed + walker index
+    c = s.walker_config(9)  # point 4 = (100, 0.3), replica 1
+    assert (c.controller.k1, c.scenario.init_speed) == (100.0, 0.3)
+    assert isinstance(c.controller.k1, float)  # int 100 coerced by the schema
+    assert s.walker_values(9) == {"controller.k1": 100.0, "scenario.init_speed": 0.3}
+    assert (s.walker(9).point, s.walker(9).replica, s.walker(9).seed) == (4, 1, 109)
+    assert s.base.scenario.duration == 0.3 and s.base.scenario.seed == 100
+
+
+def test_linspace_logspace_and_random_draws_are_reproducible():
+    text = '''
+[[axis]]
+name = "controller.k1"
+linspace = [10, 20, 3]
+[[axis]]
+name = "controller.k2"
+logspace = [1, 100, 3]
+[[axis]]
+name = "controller.kp_torso"
+uniform = [100, 200, 4]
+[[axis]]
+name = "controller.kd_torso"
+loguniform = [1, 1000, 5]
+'''
+    a, b = spec_of(text), spec_of(text)
+    ax = {x.name: x.values for x in a.axes}
+    assert ax["controller.k1"] == (10.0, 15.0, 20.0)
+    assert ax["controller.k2"] == (1.0, 10.0, 100.0)  # lo/hi are values, not exponents
+    u, lu = np.array(ax["controller.kp_torso"]), np.array(ax["controller.kd_torso"])
+    assert len(u) == 4 and ((u >= 100) & (u <= 200)).all() and len(set(u)) == 4
+    assert len(lu) == 5 and ((lu >= 1) & (lu <= 1000)).all()
+    # drawn in axis order from one numpy Generator seeded by the spec's seed (4)
+    rng = np.random.default_rng(4)
+    np.testing.assert_allclose(u, rng.uniform(100, 200, 4))
+    np.testing.assert_allclose(lu, np.exp(rng.uniform(0.0, math.log(1000), 5)))
+    assert a.points == b.points and a.digest() == b.digest()
+    c = parse_spec(TINY.replace("seed = 4", "seed = 5") + text)
+    assert {x.name: x.values for x in c.axes}["controller.kp_torso"] != ax["controller.kp_torso"]
+    assert c.digest() != a.digest()
+    assert a.n_walkers == 3 * 3 * 4 * 5
+
+
+def test_derived_names_target_speed_and_push_polar():
+    s = spec_of('''
+[[axis]]
+name = "scenario.target_speed"
+values = [0.5, 0.9]
+[[axis]]
+name = "scenario.push.magnitude"
+values = [100.0]
+[[axis]]
+name = "scenario.push.angle"
+values = [0.0, 90.0]
+''')
+    c = s.point_cfgs[3]  # (0.9, 100, 90)
+    assert c.scenario.speed_profile == ((0.0, 0.9),)
+    assert c.scenario.push.force_x == pytest.approx(100.0) and abs(c.scenario.push.force_y) < 1e-6
+    c0 = s.point_cfgs[0]  # angle 0: forward
+    assert c0.scenario.push.force_y == pytest.approx(100.0) and c0.scenario.push.force_x == 0.0
+
+
+@pytest.mark.parametrize("axis, needle", [
+    ('name = "controller.k_1"\nvalues = [1.0]', "unknown parameter 'controller.k_1' (did you mean 'controller.k1'?)"),
+    ('name = "controler.k2"\nvalues = [1.0]', "did you mean 'controller.k2'?"),
+    ('name = "controller.k1"\nvalues = []', "axis 'controller.k1': values is empty"),
+    ('name = "controller.k1"\nlinspace = [200, 100, 3]', "axis 'controller.k1': linspace lo (200) > hi (100)"),
+    ('name = "controller.k1"\nlogspace = [0, 100, 3]', "logspace needs lo > 0"),
+    ('name = "controller.k1"\nuniform = [1, 2, 0]', "uniform n must be >= 1"),
+    ('name = "controller.k_vf"\nvalues = [2.0, 0.5]', "axis 'controller.k_vf': value 0.5 refused: controller: k_vf must be >= 1"),
+    ('name = "robot.thigh_length"\nvalues = [0.3, 0.4]', "robot.* parameters change the compiled model"),
+    ('name = "sim.timestep"\nvalues = [0.001]', "not per-walker data"),
+    ('name = "scenario.duration"\nvalues = [1.0]', "set it in [settings]"),
+    ('name = "controller.k1"\nvalues = [1.0]\nlinspace = [1, 2, 2]', "give exactly one of"),
+])
+def test_bad_axes_are_refused_naming_the_axis(axis, needle):
+    with pytest.raises(SpecError) as e:
+        spec_of("[[axis]]\n" + axis)
+    assert needle in str(e.value)
+
+
+def test_cli_refuses_a_bad_spec_with_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TINY + '[[axis]]\nname = "robot.thigh_length"\nvalues = [0.3]\n')
+    assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "spec error" in err and "robot.*" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------------------------- running
+
+
+@pytest.fixture(scope="module")
+def eng():
+    s = spec_of("")
+    return engine_mod.Engine(s.base)
+
+
+SWEEP5 = '''
+[[axis]]
+name = "scenario.init_speed"
+linspace = [0.2, 0.6, 5]
+[[axis]]
+name = "controller.k_vf"
+values = [2.0]
+'''
+
+
+@pytest.fixture(scope="module")
+def swept(eng, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep5")
+    s = spec_of(SWEEP5)
+    c0 = eng.compile_count
+    res = sweep.run_sweep(s, out, batch=B, engine=eng)
+    return s, out, res, eng.compile_count - c0
+
+
+def test_sweep_rows_one_per_walker_and_one_compilation(swept):
+    s, out, res, compiles = swept
+    assert s.n_walkers == 5 and res.chunks == 2 and res.ran == [0, 1]  # 3 + (2 padded to 3)
+    assert compiles == 1 and res.compile_count == 1  # the padded chunk did not recompile
+    files = sorted(p.name for p in (out / "chunks").iterdir())
+    assert files == ["chunk-00000.parquet", "chunk-00001.parquet"]  # no temp files left
+    t = ds.dataset(str(out / "chunks")).to_table().sort_by("walker")
+    assert t.num_rows == 5  # padded rows dropped
+    assert t.column("walker").to_pylist() == [0, 1, 2, 3, 4]
+    assert t.column("seed").to_pylist() == [0, 1, 2, 3, 4]
+    assert t.column("scenario.init_speed").to_pylist() == [0.2, 0.3, 0.4, 0.5, 0.6]
+    assert set(t.column("controller.k_vf").to_pylist()) == {2.0}
+    for col in ("point", "replica", "fell", "t_fall", "speed_err_mean", "speed_err_rms",
+                "step_length_mean", "step_length_std", "push_dir_err_mean_deg", "cap_activations",
+                "cost_of_transport", "steps", "diverged", "distance"):
+        assert col in t.column_names
+    dist = t.column("distance").to_pylist()
+    assert dist == sorted(dist) and dist[-1] - dist[0] > 0.05  # the swept start speed reached the walkers
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["walkers"] == 5 and man["chunk_size"] == B and man["status"] == "complete"
+    assert set(man["chunk_timings"]) == {"00000", "00001"}
+    assert man["chunk_timings"]["00001"]["padded"] == 1
+    assert {"mujoco", "mjx", "jax", "numpy", "pyarrow"} <= set(man["versions"])
+    assert man["device"] and "revision" in man["git"] and man["spec_text"].startswith(TINY)
+    assert man["base_config"]["scenario"]["duration"] == 0.3
+
+
+@pytest.mark.parametrize("w", [1, 4])  # walker 4 ran in the padded chunk
+def test_sweep_row_equals_a_single_walker_run(swept, eng, w):
+    s, out, _, _ = swept
+    row = ds.dataset(str(out / "chunks")).to_table().filter(
+        ds.field("walker") == w).to_pylist()[0]
+    v = [0.2, 0.3, 0.4, 0.5, 0.6][w]
+    cfg = config.load(None, ["scenario.duration=0.3", "scenario.init_noise=0.02",
+                             f"scenario.init_speed={v}", "controller.k_vf=2.0"])
+    alone = eng.run(eng.stack([eng.params_from_config(cfg, w)]), 0.3).rows[0]
+    assert row["seed"] == w
+    for k, a in alone.items():
+        if k == "walker":
+            continue
+        b = row[k]
+        if isinstance(a, (bool, int)):
+            assert b == a, k
+        elif math.isnan(a):
+            assert math.isnan(b), k
+        else:
+            assert b == pytest.approx(a, rel=1e-3, abs=1e-3), k
+
+
+def test_rerun_skips_and_a_changed_spec_is_refused(swept, eng, tmp_path, capsys):
+    s, out, _, _ = swept
+    again = sweep.run_sweep(s, out, engine=eng)
+    assert again.ran == [] and again.skipped == [0, 1]
+    with pytest.raises(sweep.SweepError, match="--batch 3"):
+        sweep.run_sweep(s, out, batch=2, engine=eng)
+    changed = tmp_path / "changed.toml"
+    changed.write_text(TINY + SWEEP5.replace("[2.0]", "[2.5]"))
+    assert cli.main(["sweep", str(changed), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "holds a different sweep" in err and "Traceback" not in err
+    assert ds.dataset(str(out / "chunks")).count_rows() == 5  # nothing mixed in
+
+
+def test_report_on_a_real_sweep(swept):
+    from mjx_walk import report
+
+    s, out, _, _ = swept
+    rep = report.sweep_report(out)
+    names = {p.name for p in rep.files}
+    assert "heat_survival__scenario.init_speed__controller.k_vf.png" in names
+    assert "best.csv" in names and len(rep.ranked) == 5
+    for p in rep.files:
+        assert p.stat().st_size > 0
+
+
+def test_sigkill_mid_run_then_resume_loses_and_duplicates_nothing(eng, tmp_path):
+    spec = tmp_path / "tiny.toml"
+    text = TINY + '''
+replicas = 4
+[[axis]]
+name = "scenario.init_speed"
+values = [0.3, 0.5]
+'''
+    spec.write_text(text)
+    out = tmp_path / "out"
+    chunks = out / "chunks"
+    env = dict(os.environ, **{sweep.COMMIT_DELAY_ENV: "1.5"})  # hold each chunk before its rename
+    proc = subprocess.Popen([sys.executable, "-m", "mjx_walk", "sweep", str(spec), "--out", str(out),
+                             "--batch", str(B)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 480
+        while time.time() < deadline and proc.poll() is None:
+            # kill while chunk 1 is written but not yet renamed (chunk 0 finished)
+            if (chunks / "chunk-00000.parquet").exists() and list(chunks.glob(".chunk-00001.parquet.*")):
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "sweep ended before it could be killed:\n" + proc.stderr.read()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert sorted(p.name for p in chunks.glob("chunk-*")) == ["chunk-00000.parquet"]
+    assert list(chunks.glob(".chunk-00001.parquet.*"))  # the unfinished write stayed hidden
+    assert ds.dataset(str(chunks)).count_rows() == 3  # readable, the hidden temp file ignored
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "running" and list(man["chunk_timings"]) == ["00000"]
+
+    res = sweep.run_sweep(sweep.load_spec(spec), out, resume=True, engine=eng)
+    assert res.skipped == [0] and res.ran == [1, 2]
+    names = sorted(p.name for p in chunks.iterdir())
+    assert names == ["chunk-00000.parquet", "chunk-00001.parquet", "chunk-00002.parquet"]
+    for p in chunks.iterdir():
+        pq.read_table(p)  # every file readable
+    t = ds.dataset(str(chunks)).to_table()
+    ids = sorted(t.column("walker").to_pylist())
+    assert ids == list(range(8))  # none lost, none duplicated
+    assert sorted(t.column("seed").to_pylist()) == list(range(8))
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "complete" and len(man["sessions"]) == 2
+    assert set(man["chunk_timings"]) == {"00000", "00001", "00002"}

@@ -13,7 +13,6 @@ import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -352,6 +351,8 @@ def fig7(frames, cfg, path) -> Path:
     mapping of flat names such as ``"out.f_des"``, as saved in trajectory.npz). Panels without
     data (no steps, no push) are drawn empty with a note.
     """
+    from matplotlib.ticker import MaxNLocator
+
     path = Path(path)
     fig = _figure(12, 11)
     axs = fig.subplots(3, 2).ravel()
@@ -399,6 +400,7 @@ def fig7(frames, cfg, path) -> Path:
             ax.plot(nums, _series(frames, field)[inc], "o-", ms=3)
         ax.set_xlabel("step i")
         ax.set_ylabel(ylab)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 
     def shade_dsp(ax, lo, hi):
         for a, b in _runs(phase[lo:hi] == DSP_PHASE):

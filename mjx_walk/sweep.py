@@ -803,7 +803,7 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
                    "chunks_todo": len(todo), "device": [str(d) for d in jax.devices()]}
         if old is not None:
             man = old
-            if old.get("git", {}).get("revision") != git.get("revision"):
+            if todo and old.get("git", {}).get("revision") != git.get("revision"):
                 print(f"mjx-walk sweep: warning: resuming at git revision {git.get('revision')} "
                       f"(started at {old.get('git', {}).get('revision')})", file=sys.stderr)
             man["sessions"].append(session)

@@ -63,7 +63,7 @@ def cmd_sweep(a) -> int:
         print(f"mjx-walk sweep: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\nmjx-walk sweep: interrupted; finished chunks are kept, rerun with --resume",
+        print("\nmjx-walk sweep: interrupted; finished chunks are kept, rerun with --resume",
               file=sys.stderr)
         return 130
     t = res.manifest["chunk_timings"]

@@ -221,7 +221,7 @@ def test_sweep_row_equals_a_single_walker_run(swept, eng, w):
         elif math.isnan(a):
             assert math.isnan(b), k
         else:
-            assert b == pytest.approx(a, rel=1e-3, abs=1e-3), k
+            assert b == pytest.approx(a, rel=1e-4, abs=1e-5), k  # float32 batch-1 vs batch-3: ~1e-7
 
 
 def test_rerun_skips_and_a_changed_spec_is_refused(swept, eng, tmp_path, capsys):

@@ -26,7 +26,7 @@ class SimConfig:
     integrator: Literal["implicitfast", "euler"] = "implicitfast"
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
     contact_solref: tuple[float, ...] = (0.01, 1.0)
-    planar: bool = False  # hold the base to the sagittal plane (a first rung before lateral balance)
+    planar: bool = False  # base on slide Y / slide Z / hinge X joints: sagittal plane only (first rung)
 
     def validate(self) -> None:
         """Refuse physics settings that cannot run."""
@@ -51,7 +51,8 @@ class SimConfig:
         """The solver options as the robot builder takes them."""
         return PhysicsParams(timestep=self.timestep, solver=self.solver, iterations=self.iterations,
                              ls_iterations=self.ls_iterations, integrator=self.integrator,
-                             cone=self.cone, contact_solref=tuple(self.contact_solref))
+                             cone=self.cone, contact_solref=tuple(self.contact_solref),
+                             planar=self.planar)
 
 
 @dataclass(frozen=True)

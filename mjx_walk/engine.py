@@ -163,7 +163,8 @@ class Engine:
     # ----------------------------------------------------------------- one walker
     def _init_one(self, p: WalkerParams) -> WalkerState:
         m = self.mj_model
-        qpos = jnp.asarray(robot.standing_qpos(self.cfg.robot), jnp.float32)
+        lay = robot.root_layout(self.planar)
+        qpos = jnp.asarray(robot.standing_qpos(self.cfg.robot, self.planar), jnp.float32)
         knee = jnp.asarray(self.idx.joint_qadr[self.idx.knee])
         hip_p = jnp.asarray(self.idx.joint_qadr[self.idx.hip[:, 2]])
         ank_p = jnp.asarray(self.idx.joint_qadr[self.idx.ankle_pitch])
@@ -171,11 +172,11 @@ class Engine:
         qpos = qpos.at[knee].set(k).at[hip_p].set(0.5 * k).at[ank_p].set(0.5 * k)
         l1, l2 = self.cfg.robot.thigh_length, self.cfg.robot.calf_length
         drop = (l1 + l2) - jnp.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * jnp.cos(k))
-        qpos = qpos.at[2].add(-drop)
+        qpos = qpos.at[lay["qpos_z"]].add(-drop)
         key = jax.random.PRNGKey(p.seed)
         noise = jax.random.normal(key, (len(self.idx.joint_qadr),)) * p.init_noise
         qpos = qpos.at[jnp.asarray(self.idx.joint_qadr)].add(noise)
-        qvel = jnp.zeros(m.nv, jnp.float32).at[1].set(p.init_speed)
+        qvel = jnp.zeros(m.nv, jnp.float32).at[lay["qvel_y"]].set(p.init_speed)
         d = mjx.make_data(self.mx, impl="jax").replace(qpos=qpos, qvel=qvel)
         d = mjx.forward(self.mx, d)
         cst = initial_state(p.ctrl.f_init)
@@ -188,15 +189,6 @@ class Engine:
                           v_avg=p.init_speed)
         return WalkerState(data=d, ctrl=cst, acc=metrics.init_acc(s.torso_com[1]),
                            tick=jnp.asarray(0, jnp.int32))
-
-    def _project_planar(self, d: mjx.Data) -> mjx.Data:
-        """Hold the base to the sagittal (Y-Z) plane: zero X, roll and yaw of the free joint."""
-        q = d.qpos
-        w, x = q[3], q[4]
-        n = jnp.sqrt(w * w + x * x)
-        q = q.at[0].set(0.0).at[3:7].set(jnp.stack([w / n, x / n, 0.0, 0.0]))
-        v = d.qvel.at[0].set(0.0).at[4].set(0.0).at[5].set(0.0)
-        return d.replace(qpos=q, qvel=v)
 
     def _tick(self, p: WalkerParams, ws: WalkerState, t_end) -> tuple[WalkerState, tuple]:
         d = ws.data
@@ -213,8 +205,6 @@ class Engine:
         d = d.replace(ctrl=ctrl, xfrc_applied=xfrc)
         for _ in range(self.substeps):
             d = mjx.step(self.mx, d)
-            if self.planar:
-                d = self._project_planar(d)
         finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
         up = s.torso_R[2, 2]
         fallen = (s.torso_com[2] < 0.55 * self.idx.leg_length + 0.25) | (up < 0.5)

@@ -124,6 +124,9 @@ class PhysicsParams:
     integrator: str = "implicitfast"
     cone: str = "pyramidal"
     contact_solref: tuple[float, ...] = (0.01, 1.0)  # time constant (s), damping ratio
+    # Planar base: the pelvis hangs on slide Y, slide Z, hinge X (pitch) instead of a free joint,
+    # so the sagittal-plane hold is a true joint constraint (no per-step state projection).
+    planar: bool = False
 
 
 # Fraction of torso mass that sits in the head sphere (the rest is the torso box).
@@ -178,7 +181,14 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
 
     # Pelvis: free base; frame origin midway between the hip joints.
     pelvis = wb.add_body(name="pelvis", pos=[0, 0, p.hip_height])
-    pelvis.add_freejoint(name="root")
+    if phys.planar:
+        for name, jt, axis in (("root_y", mujoco.mjtJoint.mjJNT_SLIDE, (0, 1, 0)),
+                               ("root_z", mujoco.mjtJoint.mjJNT_SLIDE, (0, 0, 1)),
+                               ("root_pitch", mujoco.mjtJoint.mjJNT_HINGE, (1, 0, 0))):
+            pelvis.add_joint(name=name, type=jt, axis=list(axis),
+                             limited=mujoco.mjtLimited.mjLIMITED_FALSE)
+    else:
+        pelvis.add_freejoint(name="root")
     geom(pelvis, "pelvis", BOX, p.pelvis_mass, dark,
          size=[p.hip_width / 2 + 0.03, 0.06, p.waist_height / 2], pos=[0, 0, p.waist_height / 2])
 
@@ -263,15 +273,28 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
     mujoco.mju_mat2Quat(quat, np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], float).ravel())
     wb.add_camera(name="side", pos=[3.5, 0.0, 0.8], quat=quat.tolist(),
                   mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM)
-    spec.add_key(name="stand", qpos=standing_qpos(p).tolist())
+    spec.add_key(name="stand", qpos=standing_qpos(p, phys.planar).tolist())
     return spec
 
 
-def standing_qpos(p: RobotParams = RobotParams()) -> np.ndarray:
+def root_layout(planar: bool) -> dict:
+    """qpos/qvel addresses of the base: nq/nv of the root, forward (Y) and height (Z) slots.
+
+    Free root: qpos = [x y z qw qx qy qz], qvel = [vx vy vz wx wy wz]; height in qpos is absolute.
+    Planar root: qpos = qvel = [y z pitch]; the Z slide is measured from the pelvis' build height.
+    """
+    if planar:
+        return dict(nq=3, nv=3, qpos_y=0, qpos_z=1, qvel_y=0, z_absolute=False)
+    return dict(nq=7, nv=6, qpos_y=1, qpos_z=2, qvel_y=1, z_absolute=True)
+
+
+def standing_qpos(p: RobotParams = RobotParams(), planar: bool = False) -> np.ndarray:
     """Straight-leg standing posture: feet flat on the floor, everything upright."""
-    q = np.zeros(7 + len(joint_names()))
-    q[2] = p.hip_height
-    q[3] = 1.0
+    lay = root_layout(planar)
+    q = np.zeros(lay["nq"] + len(joint_names()))
+    if not planar:
+        q[2] = p.hip_height
+        q[3] = 1.0
     return q
 
 

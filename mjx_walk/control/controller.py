@@ -106,7 +106,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
                            _pd(p.kp_knee, p.kd_knee, p.knee_stance, q[knee_o], qd[knee_o]),
                            tau_push[0], 0.0])
     # In LIP and while pushing the trailing leg keeps its chain (zero force in LIP); it lifts after.
-    trailing = (st.phase == LIP) | pushing
+    trailing = (st.phase == LIP) | pushing | (p.stand_only > 0.5)
     tau_other = jnp.where(trailing, tau_trail, tau_swing)
     tau = tau.at[sw_idx].set(tau_other)
     other_hip_pcs = ax[hip[other]].T @ tau_other[:3]  # torque the other hip puts on its thigh
@@ -127,6 +127,13 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     _, _, pitch_foot = pitch_roll_yaw(s.foot_R[lead])
     ap = jnp.asarray(idx.ankle_pitch)[lead]
     tau = tau.at[ap].set(-p.kp_ankle * pitch_foot - p.kd_ankle * qd[ap])
+    # Standing test only: both ankle pitches hold the COM over the middle of the feet (an ankle
+    # torque -tau rotates the leg about +x, i.e. moves the COM to -Y).
+    stand = p.stand_only > 0.5
+    tau_stand = -p.kp_stand * (s.com[1] - 0.5 * (s.sole_pos[0][1] + s.sole_pos[1][1])) \
+        - p.kd_stand * s.torso_com_vel[1]
+    apb = jnp.asarray(idx.ankle_pitch)
+    tau = jnp.where(stand, tau.at[apb].set(tau[apb] + 0.5 * tau_stand), tau)
     _, roll_tor, _ = pitch_roll_yaw(s.torso_R)
     roll_rate = -s.torso_omega[1]
     f_lead = s.heel_force[lead] + s.toe_force[lead]

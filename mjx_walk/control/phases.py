@@ -69,6 +69,12 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     changed = touchdown | lip_done | liftoff
     # Pushing flag: on when DSP starts, off at push_stop.
     pushing = jnp.where(lip_done, True, jnp.where(push_stop, False, st.pushing))
+    # Standing test: DSP held, nothing pushes, nothing lifts.
+    stand = p.stand_only > 0.5
+    phase = jnp.where(stand, DSP, phase)
+    pushing = pushing & ~stand
+    touchdown = touchdown & ~stand
+    changed = changed & ~stand
     # Swing memory on lift-off: the trailing leg (other) becomes the swing leg.
     new_p0 = s.joint_anchor[jnp.asarray(idx.ankle_pitch)[other]]
     return st.replace(

@@ -82,6 +82,9 @@ class ScenarioConfig:
     seed: int = 0
     init_noise: float = 0.0  # std of initial joint-angle noise, rad
     init_speed: float = 0.4  # forward speed given at t = 0 (the "manual start"), m/s
+    # Lateral speed at t = 0 toward the first stance foot (left, -X): shifts the weight onto it
+    # so the first swing starts like a periodic one (ignored in planar mode), m/s.
+    init_lateral_speed: float = 0.0
     push: PushConfig = field(default_factory=PushConfig)
 
     def validate(self) -> None:

@@ -55,6 +55,7 @@ class WalkerParams:
     push_f: jax.Array  # (3,) N, world
     init_noise: jax.Array  # rad
     init_speed: jax.Array  # m/s
+    init_lateral_speed: jax.Array  # m/s toward the first stance foot (-X)
     seed: jax.Array  # uint32
 
 
@@ -147,6 +148,7 @@ class Engine:
             push_t=jnp.float32(sc.push.time), push_dur=jnp.float32(sc.push.duration),
             push_f=jnp.array([sc.push.force_x, sc.push.force_y, 0.0], jnp.float32),
             init_noise=jnp.float32(sc.init_noise), init_speed=jnp.float32(sc.init_speed),
+            init_lateral_speed=jnp.float32(sc.init_lateral_speed),
             seed=jnp.uint32(sc.seed + walker),
         )
 
@@ -177,6 +179,8 @@ class Engine:
         noise = jax.random.normal(key, (len(self.idx.joint_qadr),)) * p.init_noise
         qpos = qpos.at[jnp.asarray(self.idx.joint_qadr)].add(noise)
         qvel = jnp.zeros(m.nv, jnp.float32).at[lay["qvel_y"]].set(p.init_speed)
+        if not self.planar:
+            qvel = qvel.at[0].set(-p.init_lateral_speed)
         d = mjx.make_data(self.mx, impl="jax").replace(qpos=qpos, qvel=qvel)
         d = mjx.forward(self.mx, d)
         cst = initial_state(p.ctrl.f_init)

@@ -80,7 +80,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     side_sign = jnp.where(other == 0, -1.0, 1.0)
     _, roll_p, pitch_p = pitch_roll_yaw(s.pelvis_R)
     x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, length, v_meas, v_target,
-                                         side_sign, roll_p, p)
+                                         side_sign, roll_p, p, s.sole_pos[lead][0])
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(s_swing, st.swing_p0, x_land, y_land, ground,
                                 idx.leg_length - l_thigh - l_calf, p.swing_height)

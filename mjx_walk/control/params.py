@@ -48,6 +48,8 @@ class ControllerConfig:
     step_width: float = 0.07  # lateral landing offset from the capture point, m
     k_capture: float = 1.0  # multiple of the LIP capture-point offset v*sqrt(h/g)
     k_roll_place: float = 0.3  # landing shift per rad of pelvis roll, m/rad
+    step_width_min: float = 0.10  # lateral distance swing-to-stance sole kept within [min, max], m
+    step_width_max: float = 0.35
     # Stance ankle: pitch near passive, roll regulates the centre of pressure.
     kp_ankle: float = 20.0  # N m/rad (foot flat tendency)
     kd_ankle: float = 1.0  # N m s/rad

@@ -31,17 +31,21 @@ def swing_progress(tar_now, tar0, tar_land):
     return jnp.clip((tar_now - tar0) / jnp.maximum(tar_land - tar0, 0.05), 0.0, 1.0)
 
 
-def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p):
+def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None):
     """Sagittal and lateral landing target of the swing ankle (world X, Y), m.
 
     Y: half a step ahead of the torso mass centre, shifted by the speed error (Raibert-like).
     X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width to the swing
-    side, plus a shift along the pelvis roll read by the orientation sensor.
+    side, plus a shift along the pelvis roll read by the orientation sensor; the lateral distance
+    to the stance sole is clipped to [step_width_min, step_width_max].
     """
     h = jnp.maximum(com[2], 0.3)
     y = com[1] + 0.5 * length + p.k_speed_place * (v - v_target)
     x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * p.step_width
          - p.k_roll_place * roll)
+    if stance_x is not None:  # keep the feet apart (no crossing) and the stance within reach
+        w = jnp.clip(side_sign * (x - stance_x), p.step_width_min, p.step_width_max)
+        x = stance_x + side_sign * w
     return x, y
 
 

@@ -84,7 +84,7 @@ class ScenarioConfig:
     init_speed: float = 0.4  # forward speed given at t = 0 (the "manual start"), m/s
     # Lateral speed at t = 0 toward the first stance foot (left, -X): shifts the weight onto it
     # so the first swing starts like a periodic one (ignored in planar mode), m/s.
-    init_lateral_speed: float = 0.0
+    init_lateral_speed: float = 0.1
     push: PushConfig = field(default_factory=PushConfig)
 
     def validate(self) -> None:

@@ -20,7 +20,7 @@ class ControllerConfig:
     # Ground push, eq. (2)-(6): f(i) = f(i-1) + (k1+k2) e(i-1) - k2 e(i-2).
     k1: float = 150.0  # N per (m/s), = k_p
     k2: float = 30.0  # N per (m/s), = k_d / T
-    f_init: float = 80.0  # f(0), N
+    f_init: float = 100.0  # f(0), N
     f_min: float = 0.0  # lower bound of the push magnitude, N
     push_max_time: float = 0.12  # longest push in one double support, s
     push_end_tar: float = 0.10  # stop pushing when TAR over the leading heel exceeds this, rad
@@ -40,15 +40,15 @@ class ControllerConfig:
     kp_swing: float = 300.0  # N m/rad
     kd_swing: float = 15.0  # N m s/rad
     swing_height: float = 0.06  # foot clearance at mid swing, m
-    step_length0: float = 0.20  # step length at zero speed, m
-    step_length_gain: float = 0.22  # extra step length per m/s of average speed, s
+    step_length0: float = 0.10  # step length at zero speed, m (short steps: short SSP, less lateral divergence)
+    step_length_gain: float = 0.20  # extra step length per m/s of average speed, s
     k_speed_place: float = 0.10  # landing shift per m/s of speed above target, s
     tar_land: float = 0.20  # TAR at which the swing foot reaches its landing point, rad
     # Lateral balance (ours): landing at the capture point plus a step width.
-    step_width: float = 0.07  # lateral landing offset from the capture point, m
+    step_width: float = 0.03  # lateral landing offset from the capture point, m
     k_capture: float = 1.0  # multiple of the LIP capture-point offset v*sqrt(h/g)
     k_roll_place: float = 0.3  # landing shift per rad of pelvis roll, m/rad
-    step_width_min: float = 0.10  # lateral distance swing-to-stance sole kept within [min, max], m
+    step_width_min: float = 0.0  # lateral distance swing-to-stance sole kept within [min, max], m
     step_width_max: float = 0.35
     # Stance ankle: pitch near passive, roll regulates the centre of pressure.
     kp_ankle: float = 20.0  # N m/rad (foot flat tendency)
@@ -73,7 +73,7 @@ class ControllerConfig:
         """Refuse gains that cannot make sense."""
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("torso_pitch",):
+            if f.name in ("torso_pitch", "step_width_min"):  # may be < 0 (cross-over step)
                 continue
             if v < 0:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")

@@ -66,8 +66,8 @@ class ControllerConfig:
     min_swing_time: float = 0.15  # touchdown not accepted before this, s
     # Standing test: > 0.5 holds the machine in DSP (both feet down, no push, no lift-off).
     stand_only: float = 0.0
-    kp_stand: float = 300.0  # standing test: ankle-pitch torque per m of COM ahead of mid-feet, N m/m
-    kd_stand: float = 40.0  # and per m/s of COM speed, N m s/m
+    kp_stand: float = 600.0  # standing test: ankle-pitch torque per m of COM ahead of mid-feet, N m/m
+    kd_stand: float = 200.0  # and per m/s of COM speed, N m s/m
 
     def validate(self) -> None:
         """Refuse gains that cannot make sense."""

@@ -134,12 +134,17 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         - p.kd_stand * s.torso_com_vel[1]
     apb = jnp.asarray(idx.ankle_pitch)
     tau = jnp.where(stand, tau.at[apb].set(tau[apb] + 0.5 * tau_stand), tau)
+    # ... and both ankle rolls hold it laterally (an ankle-roll torque -tau pushes the leg to -X).
+    tau_stand_x = -p.kp_stand * (s.com[0] - 0.5 * (s.sole_pos[0][0] + s.sole_pos[1][0])) \
+        - p.kd_stand * s.torso_com_vel[0]
+    arb = jnp.asarray(idx.ankle_roll)
     _, roll_tor, _ = pitch_roll_yaw(s.torso_R)
     roll_rate = -s.torso_omega[1]
     f_lead = s.heel_force[lead] + s.toe_force[lead]
     ar = jnp.asarray(idx.ankle_roll)[lead]
     tau = tau.at[ar].set(swing.cop_roll_torque(roll_tor, roll_rate, f_lead, 0.04,
                                                p.k_cop_roll, p.kd_cop_roll))
+    tau = jnp.where(stand, tau.at[arb].set(0.5 * tau_stand_x), tau)
 
     # --- Arms swing opposite to the legs.
     sh = jnp.asarray(idx.shoulder)

@@ -89,3 +89,27 @@ jax.tree_util.register_dataclass(ControllerConfig)
 def to_params(cfg: ControllerConfig) -> ControllerConfig:
     """Same dataclass with every gain as a float32 array (traced when jitted)."""
     return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), cfg)
+
+
+def markdown_table() -> str:
+    """The default gains as a Markdown table (name, default, unit comment from the source)."""
+    import inspect
+
+    src = inspect.getsource(ControllerConfig)
+    notes = {}
+    for line in src.splitlines():
+        line = line.strip()
+        if ":" in line and "=" in line and not line.startswith(("def", '"""', "#")):
+            name = line.split(":")[0].strip()
+            notes[name] = line.split("#", 1)[1].strip() if "#" in line else ""
+    rows = ["| gain | default | meaning |", "|---|---|---|"]
+    for f in dataclasses.fields(ControllerConfig):
+        rows.append(f"| `{f.name}` | {f.default:g} | {notes.get(f.name, '')} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if "--markdown" in sys.argv:
+        print(markdown_table())

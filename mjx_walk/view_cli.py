@@ -9,19 +9,19 @@ Sinks (any combination): ``--save FILE.rrd``, ``--connect [URL]`` (a running vie
 ``--serve`` (gRPC server + web viewer, blocks until Ctrl-C), ``--spawn`` (native viewer; the
 default when a display exists). ``--png FILE`` also writes a MuJoCo-rendered strip of frames.
 
-Sweep directories (the interface ``mjx_walk.sweep`` writes; see :func:`load_sweep`)::
+Sweep directories (as ``mjx_walk.sweep`` writes them; see :func:`load_sweep`)::
 
     DIR/manifest.json   {"base_config": {...configio.to_dict(Config)...},   (required)
-                         "swept": ["controller.k1", ...],                   (optional)
-                         "duration": 10.0,                                  (optional)
-                         "chunks": "chunks"}                                (optional)
-    DIR/chunks/**/*.parquet  one row per walker: "walker" (int id, unique in the sweep),
+                         "axes": ["controller.k1", ...],    (swept dotted names; "swept" also read)
+                         "duration_s": 10.0, ...}           (simulated time; "duration" also read)
+    DIR/chunks/*.parquet  one row per walker: "walker" (int id, unique in the sweep),
                          "seed" (int, the walker's effective seed, i.e. WalkerParams.seed),
-                         every swept value under its dotted config name, and metrics
-                         ("fell", "speed_err_rms", ...).
+                         every swept value under its dotted name (non-scalar values as JSON
+                         text), and metrics ("fell", "speed_err_rms", ...).
 
-Each chosen walker's config is ``base_config`` + its swept values (``configio.replace_path``) +
-``scenario.seed = seed`` (simulated as walker offset 0, so its PRNG seed is exactly ``seed``).
+Each chosen walker's config is ``base_config`` + its swept values (``sweep.apply_values``, i.e.
+``configio.replace_path`` plus the sweep's derived names such as ``scenario.target_speed``) +
+``scenario.seed = seed``, simulated as walker offset 0 so that its PRNG seed is exactly ``seed``.
 """
 
 from __future__ import annotations
@@ -98,7 +98,8 @@ def load_sweep(path: str) -> tuple[dict, list[dict]]:
         raise ViewError(f"{man_path}: invalid JSON: {e}") from e
     if not isinstance(manifest, dict) or not isinstance(manifest.get("base_config"), dict):
         raise ViewError(f"{man_path}: missing 'base_config' (the sweep's base config as a table)")
-    chunks = os.path.join(path, str(manifest.get("chunks", "chunks")))
+    sub = manifest.get("chunks_dir")
+    chunks = os.path.join(path, sub if isinstance(sub, str) else "chunks")  # "chunks" is a count
     files = []
     for dirpath, _, names in os.walk(chunks):
         files += [os.path.join(dirpath, n) for n in names if n.endswith(".parquet")]
@@ -222,14 +223,45 @@ def select_rows(rows: list[dict], *, walker=(), best=None, worst=None, where=Non
 
 
 def swept_names(manifest: dict, row: dict) -> list[str]:
-    """Dotted config names carried by a row: the manifest's 'swept' list, else every config leaf."""
+    """Dotted names of a row's swept values: the manifest's "axes" ("swept"), else config leaves."""
     from mjx_walk import configio
     from mjx_walk.config import Config
 
-    if manifest.get("swept"):
-        return list(manifest["swept"])
+    for key in ("axes", "swept"):
+        names = manifest.get(key)
+        if names:
+            return [n if isinstance(n, str) else n["name"] for n in names]
     leaves = set(configio.field_names(Config))
     return [k for k in row if k in leaves and k != "scenario.seed"]
+
+
+def _decode(cfg, name: str, value):
+    """A stored axis value as the config takes it (non-scalar values are stored as JSON text)."""
+    from mjx_walk import configio
+
+    if not isinstance(value, str):
+        return value
+    try:
+        if isinstance(configio.get_path(cfg, name), str):
+            return value
+    except configio.ConfigError:
+        pass
+    try:
+        return json.loads(value)
+    except ValueError:
+        return value
+
+
+def _apply_values(cfg, values: dict):
+    try:
+        from mjx_walk.sweep import apply_values  # knows the sweep's derived names
+    except ImportError:
+        from mjx_walk import configio
+
+        for name, v in values.items():
+            cfg = configio.replace_path(cfg, name, v)
+        return cfg
+    return apply_values(cfg, values)
 
 
 def row_config(manifest: dict, row: dict, sets=()):
@@ -239,15 +271,19 @@ def row_config(manifest: dict, row: dict, sets=()):
 
     try:
         cfg = configio.from_dict(Config, manifest["base_config"])
+        values = {}
         for name in swept_names(manifest, row):
             if name not in row:
-                raise ViewError(f"walker {row.get('walker')}: row has no column {name!r} named in 'swept'")
-            cfg = configio.replace_path(cfg, name, row[name])
+                raise ViewError(f"walker {row.get('walker')}: row has no column {name!r} (a swept name)")
+            values[name] = _decode(cfg, name, row[name])
+        cfg = _apply_values(cfg, values)
         if row.get("seed") is not None:
             cfg = configio.replace_path(cfg, "scenario.seed", int(row["seed"]))
         if sets:
             cfg = configio.from_dict(Config, configio.apply_overrides(configio.to_dict(cfg), sets, Config))
-    except configio.ConfigError as e:
+    except (configio.ConfigError, ValueError, TypeError) as e:
+        if isinstance(e, ViewError):
+            raise
         raise ViewError(f"walker {row.get('walker')}: config error: {e}") from e
     return cfg
 
@@ -311,8 +347,8 @@ def _jobs_from_sweep(a):
             expected[wid] = row  # same duration as the sweep: its metrics should be reproduced
     if a.duration is not None:
         duration = a.duration
-    elif manifest.get("duration") is not None:
-        duration = float(manifest["duration"])
+    elif manifest.get("duration_s", manifest.get("duration")) is not None:
+        duration = float(manifest.get("duration_s", manifest.get("duration")))
     else:
         duration = float(manifest["base_config"].get("scenario", {}).get("duration", jobs[0][1].scenario.duration))
     return jobs, duration, infos, expected
@@ -424,7 +460,7 @@ def _view(a) -> int:
         idx = viz.render_frames(m, fr, a.png, every=a.png_every)
         log(f"  png: {a.png} (walker {wid}, {len(idx)} frames)")
 
-    rec, server_uri = open_recording(sinks, viz.default_blueprint(ids) if any(
+    rec, server_uri = open_recording(sinks, viz.default_blueprint(ids, a.spacing) if any(
         sinks[k] for k in ("spawn", "save", "connect", "serve")) else None, a)
     if rec is None:
         return 0

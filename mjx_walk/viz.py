@@ -449,7 +449,7 @@ def _series_view(title, names, walker_ids):
     return rrb.TimeSeriesView(origin="/walkers", contents=contents, name=title)
 
 
-def default_blueprint(walker_ids: Iterable):
+def default_blueprint(walker_ids: Iterable, spacing: float = 1.0):
     """The 3D view beside the six panels of the paper's Fig. 7 (plus a controller tab)."""
     import rerun.blueprint as rrb
 
@@ -457,7 +457,13 @@ def default_blueprint(walker_ids: Iterable):
     spatial = ["+ /floor/**"]
     for w in ids:
         spatial += [f"+ /{walker_path(w)}/bodies/**", f"+ /{walker_path(w)}/forces/**"]
-    view3d = rrb.Spatial3DView(origin="/", contents=spatial, name="3D")
+    # Side view from the robots' right (+X), like MuJoCo's "side" camera, following the first
+    # walker's pelvis (eye and target are relative to the tracked entity).
+    mid = (len(ids) - 1) * spacing / 2
+    eye = rrb.EyeControls3D(position=(mid + 3.0 + 0.6 * len(ids) * spacing, 0.0, 0.9),
+                            look_target=(mid, 0.0, 0.8), eye_up=(0.0, 0.0, 1.0),
+                            tracking_entity=f"/{walker_path(ids[0])}/bodies/pelvis" if ids else None)
+    view3d = rrb.Spatial3DView(origin="/", contents=spatial, name="3D", eye_controls=eye)
     fig7 = rrb.Grid(*[_series_view(title, names, ids) for title, names in FIG7_PANELS],
                     grid_columns=2, name="Fig. 7")
     ctrl = rrb.Grid(*[_series_view(title, names, ids) for title, names in CONTROLLER_PANELS],
@@ -511,7 +517,8 @@ def log_run(rec, mj_model, walkers: Sequence[tuple[Any, Any]], *, spacing: float
 def save_rrd(path: str, mj_model, walkers, **kw) -> list[dict]:
     """Log ``walkers`` (see :func:`log_run`) with the default blueprint into an .rrd file."""
     rec = new_recording()
-    rec.save(path, default_blueprint=default_blueprint([w for w, _ in walkers]))
+    rec.save(path, default_blueprint=default_blueprint([w for w, _ in walkers],
+                                                       kw.get("spacing", 1.0)))
     out = log_run(rec, mj_model, walkers, **kw)
     rec.flush()
     rec.disconnect()

@@ -273,12 +273,15 @@ def _write_sweep(d, rows, base_cfg):
 
     from mjx_walk import configio
 
+    # The layout mjx_walk.sweep writes: manifest keys "base_config", "axes", "duration_s" and
+    # "chunks" (a count), rows under chunks/chunk-NNNNN.parquet.
     os.makedirs(d / "chunks", exist_ok=True)
+    axes = [k for k in rows[0] if "." in k]
     with open(d / "manifest.json", "w") as f:
-        json.dump({"base_config": configio.to_dict(base_cfg), "swept": ["controller.k1"],
-                   "duration": DUR}, f)
-    pq.write_table(pa.Table.from_pylist(rows[:2]), d / "chunks" / "part-000.parquet")
-    pq.write_table(pa.Table.from_pylist(rows[2:]), d / "chunks" / "part-001.parquet")
+        json.dump({"format": "mjx_walk.sweep/1", "base_config": configio.to_dict(base_cfg),
+                   "axes": axes, "duration_s": DUR, "chunks": 2, "walkers": len(rows)}, f)
+    pq.write_table(pa.Table.from_pylist(rows[:2]), d / "chunks" / "chunk-00000.parquet")
+    pq.write_table(pa.Table.from_pylist(rows[2:]), d / "chunks" / "chunk-00001.parquet")
 
 
 def test_sweep_manifest_and_row_config(tmp_path, run):
@@ -293,6 +296,13 @@ def test_sweep_manifest_and_row_config(tmp_path, run):
     c = row_config(manifest, rows[2], ["sim.planar=true"])
     assert c.controller.k1 == 30.0 and c.scenario.seed == 12 and c.sim.planar
     assert c.controller.k2 == cfg.controller.k2 and c.scenario.speed_profile == cfg.scenario.speed_profile
+    # Non-scalar axis values come as JSON text; the sweep's derived names are understood.
+    man = dict(manifest, axes=["scenario.speed_profile", "scenario.push.magnitude"])
+    row = {"walker": 7, "seed": 3, "scenario.speed_profile": "[[0.0, 0.4], [2.0, 0.6]]",
+           "scenario.push.magnitude": 50.0}
+    c = row_config(man, row)
+    assert c.scenario.speed_profile == ((0.0, 0.4), (2.0, 0.6)) and c.scenario.seed == 3
+    assert abs(np.hypot(c.scenario.push.force_x, c.scenario.push.force_y) - 50.0) < 1e-6
 
 
 def test_view_needs_a_sink_without_display(monkeypatch, capsys):

@@ -69,10 +69,10 @@ def test_model_writes_mjcf(tmp_path):
 
 
 def test_run_writes_metrics(tmp_path):
-    r = run_cli("run", "configs/default.toml", "--walkers", "2", "--duration", "0.2", "--out", str(tmp_path))
+    r = run_cli("run", "configs/default.toml", "--walkers", "3", "--duration", "0.3", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     assert "walker" in r.stdout and "fell" in r.stdout
     meta = json.loads((tmp_path / "metrics.json").read_text())
-    assert len(meta["walkers"]) == 2
-    assert meta["config"]["scenario"]["walkers"] == 2
+    assert len(meta["walkers"]) == 3
+    assert meta["config"]["scenario"]["walkers"] == 3
     assert {"speed_err_rms", "step_length_mean", "cost_of_transport", "cap_activations"} <= set(meta["walkers"][0])

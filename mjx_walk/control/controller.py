@@ -43,7 +43,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     length = swing.step_length(st.v_avg, p.step_length0, p.step_length_gain)
     h_tor = s.torso_com[2] - s.heel_pos[lead][2]
     tar_land = swing.landing_tar(length, h_tor)
-    s_swing = swing.swing_progress(tar_lead, st.swing_tar0, tar_land)
+    s_swing = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)
 
     st = update_phase(p, st, s, t, v_target, tar_lead, s_swing, idx, dt)
     lead = st.stance
@@ -51,7 +51,8 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     in_dsp = (st.phase == DSP) | (st.phase == LIP)
     pushing = (st.phase == DSP) & st.pushing
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
-    s_swing = jnp.where(in_dsp, 0.0, swing.swing_progress(tar_lead, st.swing_tar0, tar_land))
+    s_swing = jnp.where(in_dsp, 0.0, swing.swing_progress(tar_lead, st.swing_tar0, tar_land,
+                                                                          p.swing_min_sweep))
 
     q, qd = s.q, s.qd
     ax, an = s.joint_axis, s.joint_anchor
@@ -83,7 +84,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
                                          side_sign, roll_p, p, s.sole_pos[lead][0])
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(s_swing, st.swing_p0, x_land, y_land, ground,
-                                idx.leg_length - l_thigh - l_calf, p.swing_height)
+                                idx.leg_length - l_thigh - l_calf, p.swing_height, p.swing_xy_end)
     lift = s.joint_anchor[jnp.asarray(idx.ankle_pitch)[other]] + jnp.array([0.0, 0.0, p.swing_height])
     target = jnp.where(in_dsp, lift, target)
     d = s.pelvis_R.T @ (target - s.hip_pos[other])
@@ -142,8 +143,12 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     roll_rate = -s.torso_omega[1]
     f_lead = s.heel_force[lead] + s.toe_force[lead]
     ar = jnp.asarray(idx.ankle_roll)[lead]
-    tau = tau.at[ar].set(swing.cop_roll_torque(roll_tor, roll_rate, f_lead, 0.04,
-                                               p.k_cop_roll, p.kd_cop_roll))
+    tau_cp = swing.cop_lateral_torque(s.com[0], s.torso_com_vel[0], s.com[2] - ground,
+                                      s.sole_pos[lead][0], side_sign, f_lead, 0.04,
+                                      p.k_cop_cp, p.cop_cp_offset)
+    tau_ar = swing.cop_roll_torque(roll_tor, roll_rate, f_lead, 0.04, p.k_cop_roll, p.kd_cop_roll)
+    lim_ar = 0.8 * jnp.maximum(f_lead, 0.0) * 0.04
+    tau = tau.at[ar].set(jnp.clip(tau_ar + tau_cp, -lim_ar, lim_ar))
     tau = jnp.where(stand, tau.at[arb].set(0.5 * tau_stand_x), tau)
 
     # --- Arms swing opposite to the legs.

@@ -43,6 +43,8 @@ class ControllerConfig:
     step_length0: float = 0.10  # step length at zero speed, m (short steps: short SSP, less lateral divergence)
     step_length_gain: float = 0.20  # extra step length per m/s of average speed, s
     k_speed_place: float = 0.10  # landing shift per m/s of speed above target, s
+    swing_min_sweep: float = 0.05  # smallest TAR range one swing sweeps (lift-off to landing), rad
+    swing_xy_end: float = 1.0  # swing phase s at which the foot is over its landing point (<= 1)
     tar_land: float = 0.20  # TAR at which the swing foot reaches its landing point, rad
     # Lateral balance (ours): landing at the capture point plus a step width.
     step_width: float = 0.03  # lateral landing offset from the capture point, m
@@ -55,6 +57,8 @@ class ControllerConfig:
     kd_ankle: float = 1.0  # N m s/rad
     k_cop_roll: float = 40.0  # N m per rad of torso roll
     kd_cop_roll: float = 4.0  # N m s/rad
+    k_cop_cp: float = 0.0  # stance COP lateral shift per m of capture point off its reference, m/m
+    cop_cp_offset: float = 0.0  # capture-point reference inside the stance sole (toward swing side), m
     # Arms: swing opposite to the legs.
     kp_arm: float = 40.0  # N m/rad
     kd_arm: float = 2.0  # N m s/rad

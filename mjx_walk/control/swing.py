@@ -26,9 +26,14 @@ def landing_tar(length, height):
     return jnp.arctan2(0.5 * length, height)
 
 
-def swing_progress(tar_now, tar0, tar_land):
-    """Swing phase s in [0, 1] as a function of TAR."""
-    return jnp.clip((tar_now - tar0) / jnp.maximum(tar_land - tar0, 0.05), 0.0, 1.0)
+def swing_progress(tar_now, tar0, tar_land, min_sweep=0.05):
+    """Swing phase s in [0, 1] as a function of TAR.
+
+    The swing sweeps from the lift-off TAR ``tar0`` to ``max(tar_land, tar0 + min_sweep)`` (rad):
+    with short steps the push ends close to the landing TAR, and a floor on the sweep keeps the
+    swing from being rushed (a rushed swing lands short and shakes the stance foot loose).
+    """
+    return jnp.clip((tar_now - tar0) / jnp.maximum(tar_land - tar0, min_sweep), 0.0, 1.0)
 
 
 def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None):
@@ -49,9 +54,14 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     return x, y
 
 
-def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance):
-    """Swing ankle target along the TAR phase s: smooth in X/Y, a sine arch in Z, then down (m)."""
-    w = s * s * (3.0 - 2.0 * s)  # smoothstep
+def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance, xy_end=1.0):
+    """Swing ankle target along the TAR phase s: smooth in X/Y, a sine arch in Z, then down (m).
+
+    The horizontal smoothstep finishes at s = ``xy_end`` (<= 1) so the PD-tracked foot is over its
+    landing point before the arch brings it down at s = 1.
+    """
+    u = jnp.clip(s / jnp.maximum(xy_end, 0.1), 0.0, 1.0)
+    w = u * u * (3.0 - 2.0 * u)  # smoothstep
     x = p0[0] + (x_land - p0[0]) * w
     y = p0[1] + (y_land - p0[1]) * w
     arch = jnp.sin(jnp.pi * (0.2 + 0.8 * s))
@@ -77,3 +87,17 @@ def cop_roll_torque(roll, roll_rate, normal_force, half_width, k, kd):
     tau = k * roll + kd * roll_rate
     lim = 0.8 * jnp.maximum(normal_force, 0.0) * half_width
     return jnp.clip(tau, -lim, lim)
+
+
+def cop_lateral_torque(com_x, com_vx, height, sole_x, swing_sign, normal_force, half_width, k, offset):
+    """Stance ankle-roll torque that puts the COP under the lateral LIP capture point (N m).
+
+    Capture point x_cp = x + vx sqrt(h/g) (m). The desired COP sits ``k`` times the capture point's
+    distance from a reference ``offset`` (m) inside the stance sole (toward the swing side,
+    ``swing_sign`` = +1 when the swing leg is on +X), saturated to the foot. An ankle-roll torque
+    +tau pushes the leg (and the COM) to +X, i.e. moves the COP to -X: tau = -f_n * d_cop.
+    """
+    x_cp = com_x + com_vx * jnp.sqrt(jnp.maximum(height, 0.3) / G)
+    lim = 0.8 * half_width
+    d = jnp.clip(k * (x_cp - (sole_x + swing_sign * offset)), -lim, lim)
+    return -jnp.maximum(normal_force, 0.0) * d

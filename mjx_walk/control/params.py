@@ -41,10 +41,10 @@ class ControllerConfig:
     kd_swing: float = 15.0  # N m s/rad
     swing_height: float = 0.06  # foot clearance at mid swing, m
     step_length0: float = 0.10  # step length at zero speed, m (short steps: short SSP, less lateral divergence)
-    step_length_gain: float = 0.20  # extra step length per m/s of average speed, s
-    k_speed_place: float = 0.10  # landing shift per m/s of speed above target, s
-    swing_min_sweep: float = 0.05  # smallest TAR range one swing sweeps (lift-off to landing), rad
-    swing_xy_end: float = 1.0  # swing phase s at which the foot is over its landing point (<= 1)
+    step_length_gain: float = 0.30  # extra step length per m/s of average speed, s (0.2 lands too short above 0.7 m/s)
+    k_speed_place: float = 0.20  # landing shift per m/s of speed above target, s
+    swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
+    swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     tar_land: float = 0.20  # TAR at which the swing foot reaches its landing point, rad
     # Lateral balance (ours): landing at the capture point plus a step width.
     step_width: float = 0.03  # lateral landing offset from the capture point, m

@@ -72,7 +72,10 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     chain = jnp.concatenate([jnp.asarray(idx.ankle_pitch)[other][None], hip[other], waist])
     signs = jnp.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0])  # the torso is the waist's child
     jac = push.push_jacobian(cop, ax[chain], an[chain], signs)
-    f_des = jnp.where(pushing, st.f_push, 0.0)
+    # Keep the leading leg loaded (the intent of eq. 5): no push while the leading foot is off.
+    f_lead_now = s.heel_force[lead] + s.toe_force[lead]
+    lead_ok = (p.push_lead_force <= 0.0) | (f_lead_now > p.push_lead_force)
+    f_des = jnp.where(pushing & lead_ok, st.f_push, 0.0)
     tau_push = push.push_torques(jac, f_des * direction)
     tau_waist = tau_waist + tau_push[4:] * pushing
 
@@ -96,7 +99,8 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     sw_idx = jnp.stack([hip[other, 0], hip[other, 1], hip[other, 2],
                         jnp.asarray(idx.knee)[other], jnp.asarray(idx.ankle_pitch)[other],
                         jnp.asarray(idx.ankle_roll)[other]])
-    sw_q_d = jnp.stack([0.0, roll_d, pitch_d, knee_d, ank_pitch_d, ank_roll_d])
+    yaw_pel, _, _ = pitch_roll_yaw(s.pelvis_R)
+    sw_q_d = jnp.stack([-p.k_yaw_swing * yaw_pel, roll_d, pitch_d, knee_d, ank_pitch_d, ank_roll_d])
     kp_sw = p.kp_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])
     kd_sw = p.kd_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])
     tau_swing = _pd(kp_sw, kd_sw, sw_q_d, q[sw_idx], qd[sw_idx])

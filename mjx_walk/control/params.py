@@ -24,6 +24,7 @@ class ControllerConfig:
     f_min: float = 0.0  # lower bound of the push magnitude, N
     push_max_time: float = 0.12  # longest push in one double support, s
     push_end_tar: float = 0.10  # stop pushing when TAR over the leading heel exceeds this, rad
+    push_lead_force: float = 0.0  # push only while the leading foot carries more than this, N (0: always)
     # Torso orientation, eq. (14)-(18).
     kp_torso: float = 400.0  # N m/rad
     kd_torso: float = 40.0  # N m s/rad
@@ -45,6 +46,7 @@ class ControllerConfig:
     k_speed_place: float = 0.20  # landing shift per m/s of speed above target, s
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
+    k_yaw_swing: float = 0.0  # swing hip yaw target per rad of pelvis yaw (world), keeps the foot pointing ahead
     tar_land: float = 0.20  # TAR at which the swing foot reaches its landing point, rad
     # Lateral balance (ours): landing at the capture point plus a step width.
     step_width: float = 0.03  # lateral landing offset from the capture point, m

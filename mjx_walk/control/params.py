@@ -47,7 +47,6 @@ class ControllerConfig:
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     k_yaw_swing: float = 0.0  # swing hip yaw target per rad of pelvis yaw (world), keeps the foot pointing ahead
-    tar_land: float = 0.20  # TAR at which the swing foot reaches its landing point, rad
     # Lateral balance (ours): landing at the capture point plus a step width.
     step_width: float = 0.03  # lateral landing offset from the capture point, m
     k_capture: float = 1.0  # multiple of the LIP capture-point offset v*sqrt(h/g)

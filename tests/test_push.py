@@ -83,3 +83,13 @@ def test_push_angle_error():
     f = np.array([0.0, 1.0, 1.0])
     d = np.array([0.0, 0.0, 1.0])
     assert float(push.push_angle_error(f, d)) == pytest.approx(np.pi / 4, abs=1e-5)
+
+
+def test_docs_gain_table_equals_code():
+    """docs/controller.md carries the generated table of default gains; it must match params.py."""
+    import pathlib
+
+    from mjx_walk.control.params import markdown_table
+
+    doc = (pathlib.Path(__file__).parent.parent / "docs" / "controller.md").read_text()
+    assert markdown_table() in doc

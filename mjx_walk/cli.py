@@ -79,10 +79,13 @@ def cmd_run(a) -> int:
     eng = engine.Engine(cfg)
     params = eng.batch_params(cfg)
     record = cfg.output.record or (1 if a.figure else 0)
+    record_hz = cfg.output.record_hz
+    if a.figure and not any(x.startswith("output.record_hz") for x in sets):
+        record_hz = max(record_hz, 250.0)  # Fig. 7e needs a few frames inside each double support
     print(f"mjx-walk run: {cfg.scenario.walkers} walker(s), {cfg.scenario.duration:g} s simulated, "
           f"dt {cfg.sim.timestep * 1e3:g} ms, control {1 / cfg.sim.control_dt:g} Hz, "
           f"device {jax.devices()[0].platform}", file=sys.stderr)
-    res = eng.run(params, cfg.scenario.duration, record=record, record_hz=cfg.output.record_hz,
+    res = eng.run(params, cfg.scenario.duration, record=record, record_hz=record_hz,
                   progress=_progress if cfg.scenario.duration >= 5 else None)
     steps = res.ticks * cfg.scenario.walkers
     print(format_table(res.rows, SUMMARY_COLS))

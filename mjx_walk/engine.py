@@ -217,7 +217,7 @@ class Engine:
             ws.acc, t=t, dt=self.ctrl_dt, new_step=cst.new_step & (t < t_end),
             v_step=cst.v_avg, vd_step=cst.vd_step,
             step_len=cst.step_length, capped=cst.cap_active, pushing=out.f_des > 0,
-            push_err=out.push_dir_err, f_lead=out.f_lead, power=power, y=s.torso_com[1],
+            push_err=out.push_dir_err, push_measured=out.push_loaded, f_lead=out.f_lead, power=power, y=s.torso_com[1],
             fallen=fallen & (t < t_end), finite=finite, steady_start=p.steady_start)
         ws = WalkerState(data=d, ctrl=cst, acc=acc, tick=ws.tick + 1)
         return ws, (s, out, v_t)

@@ -26,7 +26,7 @@ class MetricAcc:
     len_sq: jax.Array
     push_err_sum: jax.Array  # over pushing ticks
     push_err_max: jax.Array
-    push_ticks: jax.Array
+    push_ticks: jax.Array  # pushing ticks with the trailing foot loaded (error measured)
     cap_count: jax.Array  # steps whose f(i) was limited by eq. (5)
     unload_ticks: jax.Array  # pushing ticks with the leading foot unloaded (f_s <= 0)
     unload_max_run: jax.Array  # longest unloaded run, ticks
@@ -49,7 +49,7 @@ def init_acc(y0) -> MetricAcc:
 
 
 def update_acc(a: MetricAcc, *, t, dt, new_step, v_step, vd_step, step_len, capped, pushing,
-               push_err, f_lead, power, y, fallen, finite, steady_start) -> MetricAcc:
+               push_err, push_measured, f_lead, power, y, fallen, finite, steady_start) -> MetricAcc:
     """Add one control tick (pure)."""
     alive = ~a.fell & ~a.diverged
     fell_now = alive & fallen
@@ -58,6 +58,7 @@ def update_acc(a: MetricAcc, *, t, dt, new_step, v_step, vd_step, step_len, capp
     steady = step & (t >= steady_start) & (a.steps >= 2)
     rel = (v_step - vd_step) / jnp.maximum(vd_step, 1e-3)
     push_tick = alive & pushing
+    measured = alive & push_measured
     unloaded = push_tick & (f_lead <= 1.0)
     run = jnp.where(unloaded, a.unload_run + 1, 0)
     return a.replace(
@@ -72,9 +73,9 @@ def update_acc(a: MetricAcc, *, t, dt, new_step, v_step, vd_step, step_len, capp
         v_min=jnp.where(steady, jnp.minimum(a.v_min, v_step), a.v_min),
         len_sum=a.len_sum + jnp.where(steady, step_len, 0.0),
         len_sq=a.len_sq + jnp.where(steady, step_len**2, 0.0),
-        push_err_sum=a.push_err_sum + jnp.where(push_tick, push_err, 0.0),
-        push_err_max=jnp.where(push_tick, jnp.maximum(a.push_err_max, push_err), a.push_err_max),
-        push_ticks=a.push_ticks + push_tick,
+        push_err_sum=a.push_err_sum + jnp.where(measured, push_err, 0.0),
+        push_err_max=jnp.where(measured, jnp.maximum(a.push_err_max, push_err), a.push_err_max),
+        push_ticks=a.push_ticks + measured,
         cap_count=a.cap_count + (step & capped),
         unload_ticks=a.unload_ticks + unloaded,
         unload_max_run=jnp.maximum(a.unload_max_run, run),

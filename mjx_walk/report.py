@@ -408,6 +408,11 @@ def fig7(frames, cfg, path) -> Path:
 
     # (d) two steps late in the run
     ax = axs[3]
+    # Two steps that end at or before the last push (a walker that fell stops pushing).
+    pushed_idx = np.nonzero(f_des > 0)[0]
+    inc_d = inc[inc <= pushed_idx[-1] + 1] if pushed_idx.size else inc
+    if inc_d.size >= 2:
+        inc = inc_d
     if inc.size >= 2:
         lo, hi = (inc[-3], inc[-1]) if inc.size >= 3 else (inc[0], inc[-1])
         sl = slice(lo, hi + 1)
@@ -444,9 +449,12 @@ def fig7(frames, cfg, path) -> Path:
                     fontsize=8, va="top", color="0.3")
     ax.set_ylabel("push force, N")
 
-    # (f) push direction error while pushing
+    # (f) push direction error while pushing on a loaded foot
     ax = axs[5]
-    m = f_des > 0
+    try:
+        m = _series(frames, "out.push_loaded").astype(bool)
+    except (KeyError, AttributeError):
+        m = f_des > 0
     if m.any():
         ax.plot(t[m], dir_err[m], ".", ms=3)
         ax.axhline(_nanmean(dir_err[m]), color="C1", lw=1, label=f"mean {_nanmean(dir_err[m]):.1f} deg")

@@ -21,7 +21,8 @@ class ControlOutput:
     tar: jax.Array  # TAR over the stance (leading) heel, rad
     f_des: jax.Array  # commanded push magnitude now (0 when not pushing), N
     f_push_actual: jax.Array  # trailing foot's ground-reaction magnitude while pushing, N
-    push_dir_err: jax.Array  # angle between actual GRF and P->O while pushing, rad
+    push_dir_err: jax.Array  # angle between actual GRF and P->O while pushing on a loaded foot, rad
+    push_loaded: jax.Array  # bool: pushing and the trailing foot carries load (error measurable)
     f_lead: jax.Array  # leading (stance) foot normal force, N
     push_dir: jax.Array  # (3,) desired push direction P->O (unit)
     torso_err: jax.Array  # torso orientation error angle, rad
@@ -165,10 +166,14 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
 
     tau = jnp.clip(tau, -idx.ctrl_limit, idx.ctrl_limit)
     grf = s.foot_force[other]
+    # The direction error is measured only while the pushing foot is on the ground (a foot in the
+    # air has no reaction force and no direction).
+    push_loaded = pushing & (s.heel_force[other] + s.toe_force[other] > p.f_liftoff)
     out = ControlOutput(
         ctrl=tau, tar=tar_lead, f_des=f_des,
         f_push_actual=jnp.where(pushing, jnp.linalg.norm(grf), 0.0),
-        push_dir_err=jnp.where(pushing, push.push_angle_error(grf, direction), 0.0),
+        push_dir_err=jnp.where(push_loaded, push.push_angle_error(grf, direction), 0.0),
+        push_loaded=push_loaded,
         f_lead=f_lead, push_dir=direction,
         torso_err=jnp.linalg.norm(posture.angle_axis_error_world(s.torso_R, r_tor_d)),
         pelvis_err=jnp.linalg.norm(posture.angle_axis_error_world(s.pelvis_R, jnp.eye(3))),

@@ -1,0 +1,20 @@
+"""``mjx-walk bench`` at a tiny CPU batch reports sane numbers (not a timing assertion)."""
+
+import math
+
+from mjx_walk import bench, config
+
+
+def test_bench_tiny_batch_reports_sane_numbers(tmp_path):
+    cfg = config.load(None, [])
+    rows = bench.run_bench(cfg, None, [], [2], steps=10, repeats=2, cpu_peer=True, stock=False,
+                           warm=False)
+    (r,) = rows
+    for k in ("physics_rate", "walker_rate", "cpu_peer_rate"):
+        assert math.isfinite(r[k]) and r[k] > 10.0, (k, r[k])  # walker-steps per second
+    assert 0.0 < r["ratio_walker_physics"] < 10.0
+    assert r["walker_compile_s"] > 0 and r["physics_compile_s"] > 0
+    table = bench.format_rows(rows)
+    assert "walker M/s" in table and "\n" in table
+    md = bench.markdown_rows(rows, "mjx-walk bench --walkers 2")
+    assert md.startswith("| ") and md.count("|") > 10

@@ -37,7 +37,7 @@ def test_euler_angles_roundtrip():
     for _ in range(20):
         a, b, g = rng.uniform(-1.2, 1.2, 3)
         r = frames.euler_zmyx_matrix(a, b, g)
-        np.testing.assert_allclose(np.array(frames.pitch_roll_yaw(r)), [a, b, g], atol=1e-4)
+        np.testing.assert_allclose(np.array(frames.euler_zmyx_angles(r)), [a, b, g], atol=1e-4)
 
 
 def angle_axis_ref(ra, rd):

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 from mjx_walk.tree import pytree
 
 from mjx_walk.control import posture, push, swing
-from mjx_walk.control.frames import euler_zmyx_matrix, pitch_roll_yaw
+from mjx_walk.control.frames import euler_zmyx_matrix, euler_zmyx_angles
 from mjx_walk.control.phases import update_phase
 from mjx_walk.control.state import DSP, LIP, ControllerState
 from mjx_walk.sensors import RobotIndex, Sensors
@@ -83,7 +83,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     # --- Swing leg (SSP) or lifting trailing leg (DSP after the push).
     v_meas = s.torso_com_vel[1]
     side_sign = jnp.where(other == 0, -1.0, 1.0)
-    _, roll_p, pitch_p = pitch_roll_yaw(s.pelvis_R)
+    _, roll_p, pitch_p = euler_zmyx_angles(s.pelvis_R)
     x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, length, v_meas, v_target,
                                          side_sign, roll_p, p, s.sole_pos[lead][0])
     ground = s.sole_pos[lead][2]
@@ -94,13 +94,13 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     d = s.pelvis_R.T @ (target - s.hip_pos[other])
     roll_d, pitch_d, knee_d = swing.leg_ik(d, l_thigh, l_calf)
     # Foot kept level: ankle pitch/roll cancel the chain above them.
-    _, roll_pel, pitch_pel = pitch_roll_yaw(s.pelvis_R)
+    _, roll_pel, pitch_pel = euler_zmyx_angles(s.pelvis_R)
     ank_pitch_d = -(pitch_pel + pitch_d - knee_d)
     ank_roll_d = -(roll_pel + roll_d)
     sw_idx = jnp.stack([hip[other, 0], hip[other, 1], hip[other, 2],
                         jnp.asarray(idx.knee)[other], jnp.asarray(idx.ankle_pitch)[other],
                         jnp.asarray(idx.ankle_roll)[other]])
-    yaw_pel, _, _ = pitch_roll_yaw(s.pelvis_R)
+    yaw_pel, _, _ = euler_zmyx_angles(s.pelvis_R)
     sw_q_d = jnp.stack([-p.k_yaw_swing * yaw_pel, roll_d, pitch_d, knee_d, ank_pitch_d, ank_roll_d])
     kp_sw = p.kp_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])
     kd_sw = p.kd_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])
@@ -130,7 +130,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     # --- Stance knee held; stance ankle: pitch near passive, roll regulates the COP.
     knee_l = jnp.asarray(idx.knee)[lead]
     tau = tau.at[knee_l].set(_pd(p.kp_knee, p.kd_knee, p.knee_stance, q[knee_l], qd[knee_l]))
-    _, _, pitch_foot = pitch_roll_yaw(s.foot_R[lead])
+    _, _, pitch_foot = euler_zmyx_angles(s.foot_R[lead])
     ap = jnp.asarray(idx.ankle_pitch)[lead]
     tau = tau.at[ap].set(-p.kp_ankle * pitch_foot - p.kd_ankle * qd[ap])
     # Standing test only: both ankle pitches hold the COM over the middle of the feet (an ankle
@@ -144,7 +144,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     tau_stand_x = -p.kp_stand * (s.com[0] - 0.5 * (s.sole_pos[0][0] + s.sole_pos[1][0])) \
         - p.kd_stand * s.torso_com_vel[0]
     arb = jnp.asarray(idx.ankle_roll)
-    _, roll_tor, _ = pitch_roll_yaw(s.torso_R)
+    _, roll_tor, _ = euler_zmyx_angles(s.torso_R)
     roll_rate = -s.torso_omega[1]
     f_lead = s.heel_force[lead] + s.toe_force[lead]
     ar = jnp.asarray(idx.ankle_roll)[lead]

@@ -50,7 +50,7 @@ def angle_axis_error_world(r_actual, r_desired):
     return (r_actual @ angle_axis_error(r_actual, r_desired)[..., None])[..., 0]
 
 
-def pitch_roll_yaw(r):
+def euler_zmyx_angles(r):
     """Euler angles (alpha yaw about z, beta roll about -y, gamma pitch about x) of eq. (10)."""
     beta = jnp.arcsin(jnp.clip(r[..., 2, 0], -1.0, 1.0))
     alpha = jnp.arctan2(r[..., 1, 0], r[..., 0, 0])

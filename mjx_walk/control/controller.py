@@ -83,9 +83,9 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     # --- Swing leg (SSP) or lifting trailing leg (DSP after the push).
     v_meas = s.torso_com_vel[1]
     side_sign = jnp.where(other == 0, -1.0, 1.0)
-    _, roll_p, pitch_p = euler_zmyx_angles(s.pelvis_R)
+    yaw_pel, roll_pel, pitch_pel = euler_zmyx_angles(s.pelvis_R)  # pelvis, read once per tick
     x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, length, v_meas, v_target,
-                                         side_sign, roll_p, p, s.sole_pos[lead][0])
+                                         side_sign, roll_pel, p, s.sole_pos[lead][0])
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(s_swing, st.swing_p0, x_land, y_land, ground,
                                 idx.leg_length - l_thigh - l_calf, p.swing_height, p.swing_xy_end)
@@ -94,13 +94,11 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     d = s.pelvis_R.T @ (target - s.hip_pos[other])
     roll_d, pitch_d, knee_d = swing.leg_ik(d, l_thigh, l_calf)
     # Foot kept level: ankle pitch/roll cancel the chain above them.
-    _, roll_pel, pitch_pel = euler_zmyx_angles(s.pelvis_R)
     ank_pitch_d = -(pitch_pel + pitch_d - knee_d)
     ank_roll_d = -(roll_pel + roll_d)
     sw_idx = jnp.stack([hip[other, 0], hip[other, 1], hip[other, 2],
                         jnp.asarray(idx.knee)[other], jnp.asarray(idx.ankle_pitch)[other],
                         jnp.asarray(idx.ankle_roll)[other]])
-    yaw_pel, _, _ = euler_zmyx_angles(s.pelvis_R)
     sw_q_d = jnp.stack([-p.k_yaw_swing * yaw_pel, roll_d, pitch_d, knee_d, ank_pitch_d, ank_roll_d])
     kp_sw = p.kp_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])
     kd_sw = p.kd_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])

@@ -215,7 +215,13 @@ def line_plot(path: Path, cols: dict, name: str, log: bool, duration: float) -> 
     axs[2].legend(fontsize=8)
     axs[2].set_xlabel(name)
     if numeric and log and (xs > 0).all():
+        from matplotlib.ticker import NullFormatter, ScalarFormatter
+
         axs[2].set_xscale("log")
+        axs[2].xaxis.set_major_formatter(ScalarFormatter())  # 100, not 10^2
+        axs[2].xaxis.set_minor_formatter(NullFormatter())  # minor labels overlap
+        ticks = xs if len(xs) <= 8 else xs[::max(1, len(xs) // 6)]
+        axs[2].set_xticks(ticks, [f"{v:.3g}" for v in ticks])
     if not numeric:
         axs[2].set_xticks(xs, [str(v) for v in vals], rotation=30, ha="right")
     n = sum(s["walkers"] for s in st)

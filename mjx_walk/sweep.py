@@ -587,6 +587,10 @@ def versions() -> dict:
             out[mod] = md.version(dist)
         except md.PackageNotFoundError:
             out[mod] = None
+    if out["mjx_walk"] is None:  # run from a source tree (PYTHONPATH), not installed
+        import mjx_walk
+
+        out["mjx_walk"] = mjx_walk.__version__
     return out
 
 

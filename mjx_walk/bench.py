@@ -66,7 +66,7 @@ def _median_rate(fn, arg, steps_per_call: int, walkers: int, repeats: int):
     return walkers * steps_per_call / med, times
 
 
-def physics_only_fn(mj_model, steps: int, standing_q=None):
+def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1):
     """jit(scan(vmap(mjx.step))) with a joint PD law to a fixed posture (the trivial law)."""
     import jax
     import jax.numpy as jnp
@@ -84,7 +84,7 @@ def physics_only_fn(mj_model, steps: int, standing_q=None):
         return mjx.step(mx, d.replace(ctrl=u))
 
     def rollout(d):
-        return jax.lax.scan(lambda d, _: (jax.vmap(step)(d), None), d, None, length=steps)[0]
+        return jax.lax.scan(lambda d, _: (jax.vmap(step)(d), None), d, None, length=steps, unroll=unroll)[0]
 
     def init(n):
         d0 = mjx.make_data(mx, impl="jax")
@@ -95,11 +95,12 @@ def physics_only_fn(mj_model, steps: int, standing_q=None):
     return jax.jit(rollout, donate_argnums=0), init
 
 
-def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=None) -> dict:
+def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=None,
+                  unroll: int = 1) -> dict:
     """Physics-only rate for one model at one batch size."""
     import jax
 
-    fn, init = physics_only_fn(mj_model, steps, standing_q)
+    fn, init = physics_only_fn(mj_model, steps, standing_q, unroll)
     d = init(walkers)
     t0 = time.perf_counter()
     d = fn(d)
@@ -202,7 +203,7 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
     for n in walkers_list:
         row = {"walkers": n, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
                "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations}
-        ph = bench_physics(model, n, steps, repeats, q_stand)
+        ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll)
         row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"])
         if not physics_only:
             wk = bench_walker(cfg, n, steps, repeats)
@@ -222,6 +223,11 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
         print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}),
               file=sys.stderr, flush=True)
     if warm:
+        # two fresh processes doing the same first tick: the first fills the persistent cache
+        # for that rollout (it is cold unless an earlier run of this shape filled it), the
+        # second reads it: the warm start a user sees on a rerun
+        first = warm_start_seconds(config_path, list(sets), walkers_list[0])
+        rows[0]["first_process_first_step_s"] = first
         rows[0]["warm_first_step_s"] = warm_start_seconds(config_path, list(sets), walkers_list[0])
     return rows
 

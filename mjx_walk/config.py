@@ -27,6 +27,8 @@ class SimConfig:
     cone: Literal["pyramidal", "elliptic"] = "pyramidal"
     contact_solref: tuple[float, ...] = (0.01, 1.0)
     planar: bool = False  # base on slide Y / slide Z / hinge X joints: sagittal plane only (first rung)
+    joint_limits: Literal["all", "legs", "none"] = "all"  # limited hinges: all 21, knees+ankles, none
+    scan_unroll: int = 1  # lax.scan unroll of the engine's tick loop (speed only, same results)
 
     def validate(self) -> None:
         """Refuse physics settings that cannot run."""
@@ -39,6 +41,8 @@ class SimConfig:
             raise ValueError(f"control_dt ({self.control_dt}) must be a whole multiple of timestep ({self.timestep})")
         if self.iterations < 1 or self.ls_iterations < 1:
             raise ValueError("iterations and ls_iterations must be >= 1")
+        if self.scan_unroll < 1:
+            raise ValueError("scan_unroll must be >= 1")
         if len(self.contact_solref) != 2 or self.contact_solref[0] <= 0:
             raise ValueError("contact_solref must be [timeconst > 0, dampratio]")
 
@@ -52,7 +56,7 @@ class SimConfig:
         return PhysicsParams(timestep=self.timestep, solver=self.solver, iterations=self.iterations,
                              ls_iterations=self.ls_iterations, integrator=self.integrator,
                              cone=self.cone, contact_solref=tuple(self.contact_solref),
-                             planar=self.planar)
+                             planar=self.planar, joint_limits=self.joint_limits)
 
 
 @dataclass(frozen=True)

@@ -252,7 +252,8 @@ class Engine:
                 return ws, None
 
             def outer(ws, _):
-                ws, _ = jax.lax.scan(inner, ws, None, length=decim - 1) if decim > 1 else (ws, None)
+                ws, _ = (jax.lax.scan(inner, ws, None, length=decim - 1, unroll=self.cfg.sim.scan_unroll)
+                         if decim > 1 else (ws, None))
                 ws, (s, out, v_t) = tick_b(params, ws, t_end)
                 if record == 0:
                     return ws, None

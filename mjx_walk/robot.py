@@ -127,6 +127,9 @@ class PhysicsParams:
     # Planar base: the pelvis hangs on slide Y, slide Z, hinge X (pitch) instead of a free joint,
     # so the sagittal-plane hold is a true joint constraint (no per-step state projection).
     planar: bool = False
+    # Which hinges carry joint-limit constraints: "all" (21), "legs" (knees and ankles: 6), or
+    # "none". Each limited joint is one constraint row in MJX whether or not it is at its limit.
+    joint_limits: str = "all"
 
 
 # Fraction of torso mass that sits in the head sphere (the rest is the torso box).
@@ -170,10 +173,16 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
         return body.add_geom(name=name, type=gtype, mass=mass, rgba=rgba, contype=0,
                              conaffinity=0, **kw)
 
+    if phys.joint_limits not in ("all", "legs", "none"):
+        raise ValueError(f"joint_limits must be 'all', 'legs' or 'none', got {phys.joint_limits!r}")
+
     def hinge(body, name, axis, rng, armature):
+        on = (phys.joint_limits == "all"
+              or (phys.joint_limits == "legs" and ("knee" in name or "ankle" in name)))
         return body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis),
-                              range=list(rng), limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                              armature=armature, damping=p.joint_damping)
+                              range=list(rng), armature=armature, damping=p.joint_damping,
+                              limited=mujoco.mjtLimited.mjLIMITED_TRUE if on
+                              else mujoco.mjtLimited.mjLIMITED_FALSE)
 
     skin = [0.75, 0.75, 0.8, 1]
     dark = [0.3, 0.35, 0.45, 1]

@@ -71,3 +71,17 @@ def test_speed_profile_interpolation():
     assert f(10.0) == pytest.approx(0.69)
     assert f(30.0) == pytest.approx(0.76)
     assert f(150.0) == pytest.approx(0.83)
+
+
+def test_scan_unroll_changes_speed_not_results(engine, small_cfg):
+    """sim.scan_unroll (a benchmark lever) must leave the trajectory as it is."""
+    from mjx_walk import engine as engine_mod
+
+    cfg2 = dataclasses.replace(small_cfg, sim=dataclasses.replace(small_cfg.sim, scan_unroll=2))
+    e2 = engine_mod.Engine(cfg2)
+    p = engine.batch_params(small_cfg, 3)
+    q1 = np.asarray(engine.run(p, 0.3).state.data.qpos)
+    q2 = np.asarray(e2.run(e2.batch_params(cfg2, 3), 0.3).state.data.qpos)
+    np.testing.assert_allclose(q2, q1, atol=2e-4)
+    with pytest.raises(Exception, match="scan_unroll"):
+        config.load(None, ["sim.scan_unroll=0"])

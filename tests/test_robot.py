@@ -110,3 +110,19 @@ def test_mjcf_roundtrip(tmp_path):
     p.write_text(xml)
     m = mujoco.MjModel.from_xml_path(str(p))
     assert m.nv == 27 and m.body_mass.sum() == pytest.approx(30.0)
+
+
+def test_joint_limit_options():
+    """sim.joint_limits: all 21 hinges, knees + ankles only, or none limited."""
+    from mjx_walk import config
+
+    counts = {}
+    for jl in ("all", "legs", "none"):
+        m = robot.build_model(phys=robot.PhysicsParams(joint_limits=jl))
+        names = [m.joint(j).name for j in range(m.njnt) if m.jnt_limited[j]]
+        counts[jl] = len(names)
+        if jl == "legs":
+            assert all(("knee" in n) or ("ankle" in n) for n in names)
+    assert counts == {"all": 21, "legs": 6, "none": 0}
+    with pytest.raises(Exception, match="joint_limits"):
+        config.load(None, ['sim.joint_limits="arms"'])

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Issue #6 measurements on the GPU machine, in stages that each write their own files under
+# $OUT (so a stage cut off by its time limit loses only itself). Run through the device tool
+# with carry [".whl"] (MuJoCo/MJX wheels + scripts/device_pyarrow_wheel.sh):
+#   bash scripts/device_bench.sh [stage ...]     stages: bench variants big scenario
+set -u
+python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
+  2>/dev/null
+export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/jaxcache
+OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
+stamp() { echo "[$(date +%T)] $*" | tee -a "$OUT/stages.log"; }
+nvidia-smi --query-gpu=name,memory.total,clocks.sm --format=csv,noheader | tee "$OUT/card.txt"
+stages=${*:-bench variants big}
+for st in $stages; do
+  stamp "start $st"
+  case $st in
+    bench)  # whole walker vs physics vs stock vs mujoco.batch at 4096; cold + warm first step
+      timeout 300 python3 -m mjx_walk bench configs/paper.toml --walkers 4096 --steps 200 --repeats 5 \
+        --cpu-peer --json "$OUT/bench4096.json" --append "$OUT/rows.md" > "$OUT/bench4096.log" 2>&1 ;;
+    variants)  # solver/engine levers as ratios to base, one process
+      timeout 400 python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+        --repeats 5 --json "$OUT/variants.json" > "$OUT/variants.log" 2>&1 ;;
+    big)  # large batches, compile time logged separately (32768 did not finish in 200 s once)
+      for n in 16384 32768 65536; do
+        stamp "big $n"
+        timeout 240 python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 --repeats 3 \
+          --no-stock --no-warm --json "$OUT/bench$n.json" > "$OUT/bench$n.log" 2>&1 || stamp "big $n rc=$?"
+      done ;;
+    scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min)
+      timeout 580 python3 -m mjx_walk run configs/paper.toml --walkers 4096 --out "$OUT/paper4096" \
+        > "$OUT/paper4096.log" 2>&1 ;;
+    *) stamp "unknown stage $st" ;;
+  esac
+  stamp "end $st rc=$?"
+done
+grep -h "device:\|M/s\|^ *[0-9]" "$OUT"/*.log 2>/dev/null | tail -30

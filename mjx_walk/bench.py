@@ -200,20 +200,28 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
     model = robot.build_model(cfg.robot, cfg.sim.physics())
     q_stand = robot.standing_qpos(cfg.robot)
     stock_m = stock_humanoid_model() if stock else None
+    t_start = time.perf_counter()
+
+    def note(msg):  # progress on stderr, so that a run cut off by a time limit shows where it was
+        print(f"[bench {time.perf_counter() - t_start:7.1f} s] {msg}", file=sys.stderr, flush=True)
+
     for n in walkers_list:
         row = {"walkers": n, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
                "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations}
         ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll)
         row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"])
+        note(f"{n} walkers: physics {ph['rate'] / 1e6:.3f} M steps/s (compile {ph['compile_s']:.1f} s)")
         if not physics_only:
             wk = bench_walker(cfg, n, steps, repeats)
             row.update(walker_rate=wk["rate"], walker_compile_s=wk["compile_s"],
                        ratio_walker_physics=wk["rate"] / ph["rate"],
                        peak_bytes_per_walker=(wk["peak_bytes"] / n) if wk["peak_bytes"] else None,
                        fell_fraction=wk["fell"])
+            note(f"{n} walkers: walker {wk['rate'] / 1e6:.3f} M steps/s (compile {wk['compile_s']:.1f} s)")
         if stock_m is not None:
             st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy())
             row.update(stock_physics_rate=st["rate"])
+            note(f"{n} walkers: stock humanoid {st['rate'] / 1e6:.3f} M steps/s")
         if cpu_peer:
             cp = bench_cpu_peer(model, min(n, 4096), max(steps // 4, 10), max(1, repeats // 2), q_stand)
             row.update(cpu_peer_rate=cp["rate"], cpu_threads=cp["nthread"])

@@ -20,7 +20,13 @@ for st in $stages; do
     variants)  # solver/engine levers as ratios to base, one process
       timeout 400 python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
         --repeats 5 --json "$OUT/variants.json" > "$OUT/variants.log" 2>&1 ;;
-    big)  # large batches, compile time logged separately (32768 did not finish in 200 s once)
+    big)  # large batches. 32768 did not finish its physics-only compile + warm-up in 200 s
+          # once (4096: 17 s; on the CPU the compile time does not depend on the batch), so
+          # first test the hypothesis that it is XLA's GPU autotuner: the same run with it off
+      stamp "big 32768 autotune off"
+      XLA_FLAGS=--xla_gpu_autotune_level=0 timeout 240 python3 -m mjx_walk bench configs/paper.toml \
+        --walkers 32768 --steps 50 --repeats 3 --no-stock --no-warm --json "$OUT/bench32768_noat.json" \
+        > "$OUT/bench32768_noat.log" 2>&1 || stamp "rc=$?"
       for n in 16384 32768 65536; do
         stamp "big $n"
         timeout 240 python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 --repeats 3 \

@@ -298,6 +298,10 @@ def cmd_bench(a) -> int:
                      cpu_peer=a.cpu_peer, stock=not a.no_stock, warm=not a.no_warm)
     print(f"device: {_device()}  versions: {_versions()}")
     print(format_rows(rows))
+    if "warm_first_step_s" in rows[0]:
+        print(f"first control tick of a fresh process ({rows[0]['walkers']} walkers): "
+              f"{rows[0]['first_process_first_step_s']:.1f} s, then {rows[0]['warm_first_step_s']:.1f} s "
+              "in a second one (persistent compilation cache warm)")
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"device": _device(), "versions": _versions(), "rows": rows}, f, indent=1)

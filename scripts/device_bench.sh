@@ -32,7 +32,10 @@ for st in $stages; do
         timeout 240 python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 --repeats 3 \
           --no-stock --no-warm --json "$OUT/bench$n.json" > "$OUT/bench$n.log" 2>&1 || stamp "big $n rc=$?"
       done ;;
-    scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min)
+    scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min), on the 2 ms model
+      timeout 580 python3 -m mjx_walk run configs/paper_2ms.toml --walkers 4096 --out "$OUT/paper2ms_4096" \
+        > "$OUT/paper2ms_4096.log" 2>&1 ;;
+    scenario1ms)  # the same on the 1 ms model (projected ~8 min: over the per-call limit)
       timeout 580 python3 -m mjx_walk run configs/paper.toml --walkers 4096 --out "$OUT/paper4096" \
         > "$OUT/paper4096.log" 2>&1 ;;
     *) stamp "unknown stage $st" ;;

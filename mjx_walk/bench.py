@@ -280,6 +280,18 @@ def markdown_rows(rows: list[dict], cmd: str) -> str:
     return "\n".join(lines)
 
 
+def insert_rows(text: str, rows_md: str) -> str:
+    """Put Markdown rows at the end of the results table (the one headed ``| date | card``)."""
+    lines = text.splitlines(keepends=True)
+    head = next((i for i, ln in enumerate(lines) if ln.startswith("| date | card |")), None)
+    if head is None:
+        return text + ("" if text.endswith("\n") or not text else "\n") + rows_md + "\n"
+    end = head + 1
+    while end < len(lines) and lines[end].startswith("|"):
+        end += 1
+    return "".join(lines[:end]) + rows_md + "\n" + "".join(lines[end:])
+
+
 def cmd_bench(a) -> int:
     """Entry of ``mjx-walk bench``."""
     from mjx_walk import cli, engine
@@ -307,8 +319,11 @@ def cmd_bench(a) -> int:
             json.dump({"device": _device(), "versions": _versions(), "rows": rows}, f, indent=1)
     if a.append:
         cmd = "mjx-walk bench " + " ".join(sys.argv[2:])
-        with open(a.append, "a") as f:
-            f.write(markdown_rows(rows, cmd) + "\n")
+        old = open(a.append).read() if os.path.exists(a.append) else ""
+        tmp = f"{a.append}.tmp-{os.getpid()}"
+        with open(tmp, "w") as f:  # then rename: the file is never left half-written
+            f.write(insert_rows(old, markdown_rows(rows, cmd)))
+        os.replace(tmp, a.append)
         print(f"appended {len(rows)} row(s) to {a.append}")
     return 0
 

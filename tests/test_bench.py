@@ -18,3 +18,13 @@ def test_bench_tiny_batch_reports_sane_numbers(tmp_path):
     assert "walker M/s" in table and "\n" in table
     md = bench.markdown_rows(rows, "mjx-walk bench --walkers 2")
     assert md.startswith("| ") and md.count("|") > 10
+
+
+def test_rows_go_at_the_end_of_the_table():
+    from mjx_walk.bench import insert_rows
+
+    doc = "# B\n\n| date | card | x |\n|---|---|---|\n| d1 | c | 1 |\n\ntext after\n"
+    out = insert_rows(doc, "| d2 | c | 2 |")
+    assert out == "# B\n\n| date | card | x |\n|---|---|---|\n| d1 | c | 1 |\n| d2 | c | 2 |\n\ntext after\n"
+    assert insert_rows("no table\n", "| r |") == "no table\n| r |\n"
+    assert insert_rows("", "| r |") == "| r |\n"

@@ -252,22 +252,11 @@ def _decode(cfg, name: str, value):
         return value
 
 
-def _apply_values(cfg, values: dict):
-    try:
-        from mjx_walk.sweep import apply_values  # knows the sweep's derived names
-    except ImportError:
-        from mjx_walk import configio
-
-        for name, v in values.items():
-            cfg = configio.replace_path(cfg, name, v)
-        return cfg
-    return apply_values(cfg, values)
-
-
 def row_config(manifest: dict, row: dict, sets=()):
     """One sweep row's config: base_config + swept values + scenario.seed = row seed (+ --set)."""
     from mjx_walk import configio
     from mjx_walk.config import Config
+    from mjx_walk.sweep import apply_values
 
     try:
         cfg = configio.from_dict(Config, manifest["base_config"])
@@ -276,7 +265,7 @@ def row_config(manifest: dict, row: dict, sets=()):
             if name not in row:
                 raise ViewError(f"walker {row.get('walker')}: row has no column {name!r} (a swept name)")
             values[name] = _decode(cfg, name, row[name])
-        cfg = _apply_values(cfg, values)
+        cfg = apply_values(cfg, values)  # knows the sweep's derived names
         if row.get("seed") is not None:
             cfg = configio.replace_path(cfg, "scenario.seed", int(row["seed"]))
         if sets:

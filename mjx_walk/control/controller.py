@@ -74,8 +74,8 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     signs = jnp.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0])  # the torso is the waist's child
     jac = push.push_jacobian(cop, ax[chain], an[chain], signs)
     # Keep the leading leg loaded (the intent of eq. 5): no push while the leading foot is off.
-    f_lead_now = s.heel_force[lead] + s.toe_force[lead]
-    lead_ok = (p.push_lead_force <= 0.0) | (f_lead_now > p.push_lead_force)
+    f_lead = s.heel_force[lead] + s.toe_force[lead]  # leading-foot normal force, N
+    lead_ok = (p.push_lead_force <= 0.0) | (f_lead > p.push_lead_force)
     f_des = jnp.where(pushing & lead_ok, st.f_push, 0.0)
     tau_push = push.push_torques(jac, f_des * direction)
     tau_waist = tau_waist + tau_push[4:] * pushing
@@ -144,7 +144,6 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     arb = jnp.asarray(idx.ankle_roll)
     _, roll_tor, _ = euler_zmyx_angles(s.torso_R)
     roll_rate = -s.torso_omega[1]
-    f_lead = s.heel_force[lead] + s.toe_force[lead]
     ar = jnp.asarray(idx.ankle_roll)[lead]
     tau_cp = swing.cop_lateral_torque(s.com[0], s.torso_com_vel[0], s.com[2] - ground,
                                       s.sole_pos[lead][0], side_sign, f_lead, 0.04,

@@ -95,24 +95,50 @@ def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1):
     return jax.jit(rollout, donate_argnums=0), init
 
 
+def _aot(fn, *args, note=None, label=""):
+    """Lower and compile ``fn`` for ``args`` ahead of time: the executable, timings and XLA bytes.
+
+    Tracing/lowering and XLA compilation are timed apart (on the GPU the compile includes XLA's
+    autotuning), and the executable's own buffer sizes give the device memory the program needs
+    (arguments + outputs - donated aliases + temporaries), independent of what ran before it.
+    """
+    note = note or (lambda msg: None)
+    t0 = time.perf_counter()
+    lowered = fn.lower(*args)
+    t1 = time.perf_counter()
+    note(f"{label}: traced and lowered in {t1 - t0:.1f} s; compiling")
+    compiled = lowered.compile()
+    t2 = time.perf_counter()
+    nbytes = None
+    try:
+        ma = compiled.memory_analysis()
+        nbytes = int(ma.argument_size_in_bytes + ma.output_size_in_bytes - ma.alias_size_in_bytes
+                     + ma.temp_size_in_bytes)
+    except Exception:  # not every backend reports it
+        pass
+    note(f"{label}: compiled in {t2 - t1:.1f} s"
+         + (f", program needs {nbytes / 2**20:.0f} MiB" if nbytes is not None else ""))
+    return compiled, {"lower_s": t1 - t0, "xla_compile_s": t2 - t1, "program_bytes": nbytes}
+
+
 def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=None,
-                  unroll: int = 1) -> dict:
+                  unroll: int = 1, note=None) -> dict:
     """Physics-only rate for one model at one batch size."""
     import jax
 
     fn, init = physics_only_fn(mj_model, steps, standing_q, unroll)
     d = init(walkers)
     t0 = time.perf_counter()
-    d = fn(d)
+    fn_c, info = _aot(fn, d, note=note, label=f"physics {walkers}")
+    d = fn_c(d)
     jax.block_until_ready(d)
-    compile_s = time.perf_counter() - t0
-    d = fn(d)  # the output's dtypes (no weak types) can retrace once: keep that out of the timing
-    jax.block_until_ready(d)
-    rate, times = _median_rate(fn, d, steps, walkers, repeats)
-    return {"rate": rate, "compile_s": compile_s, "times": times}
+    compile_s = time.perf_counter() - t0  # lower + compile + first call, as a user waits for it
+    first_call_s = compile_s - info["lower_s"] - info["xla_compile_s"]
+    rate, times = _median_rate(fn_c, d, steps, walkers, repeats)
+    return {"rate": rate, "compile_s": compile_s, "first_call_s": first_call_s, "times": times, **info}
 
 
-def bench_walker(cfg, walkers: int, steps: int, repeats: int) -> dict:
+def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None) -> dict:
     """Whole-walker rate (controller + physics), through the engine's jitted segment."""
     import jax
 
@@ -124,22 +150,22 @@ def bench_walker(cfg, walkers: int, steps: int, repeats: int) -> dict:
     fn = eng.segment_fn(1, steps, 0)
     t_end = jax.numpy.float32(1e9)
     t0 = time.perf_counter()
-    ws, _ = fn(params, ws, t_end)
+    fn_c, info = _aot(fn, params, ws, t_end, note=note, label=f"walker {walkers}")
+    ws, _ = fn_c(params, ws, t_end)
     jax.block_until_ready(ws.tick)
     compile_s = time.perf_counter() - t0
-    ws, _ = fn(params, ws, t_end)
-    jax.block_until_ready(ws.tick)
+    first_call_s = compile_s - info["lower_s"] - info["xla_compile_s"]
     peak = _peak_bytes()
     times = []
     for _ in range(repeats):
         t1 = time.perf_counter()
-        ws, _ = fn(params, ws, t_end)
+        ws, _ = fn_c(params, ws, t_end)
         jax.block_until_ready(ws.tick)
         times.append(time.perf_counter() - t1)
     med = statistics.median(times)
     return {"rate": walkers * steps * eng.substeps / med, "tick_rate": walkers * steps / med,
-            "compile_s": compile_s, "times": times, "peak_bytes": peak,
-            "fell": float(np.mean(np.asarray(ws.acc.fell)))}
+            "compile_s": compile_s, "first_call_s": first_call_s, "times": times, "peak_bytes": peak,
+            "fell": float(np.mean(np.asarray(ws.acc.fell))), **info}
 
 
 def bench_cpu_peer(mj_model, walkers: int, steps: int, repeats: int, standing_q=None) -> dict:
@@ -208,18 +234,22 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
     for n in walkers_list:
         row = {"walkers": n, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
                "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations}
-        ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll)
-        row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"])
+        ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll, note)
+        row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"],
+                   physics_xla_compile_s=ph["xla_compile_s"],
+                   physics_program_bytes_per_walker=(ph["program_bytes"] / n) if ph["program_bytes"] else None)
         note(f"{n} walkers: physics {ph['rate'] / 1e6:.3f} M steps/s (compile {ph['compile_s']:.1f} s)")
         if not physics_only:
-            wk = bench_walker(cfg, n, steps, repeats)
+            wk = bench_walker(cfg, n, steps, repeats, note)
             row.update(walker_rate=wk["rate"], walker_compile_s=wk["compile_s"],
+                       walker_xla_compile_s=wk["xla_compile_s"],
+                       program_bytes_per_walker=(wk["program_bytes"] / n) if wk["program_bytes"] else None,
                        ratio_walker_physics=wk["rate"] / ph["rate"],
                        peak_bytes_per_walker=(wk["peak_bytes"] / n) if wk["peak_bytes"] else None,
                        fell_fraction=wk["fell"])
             note(f"{n} walkers: walker {wk['rate'] / 1e6:.3f} M steps/s (compile {wk['compile_s']:.1f} s)")
         if stock_m is not None:
-            st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy())
+            st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy(), note=note)
             row.update(stock_physics_rate=st["rate"])
             note(f"{n} walkers: stock humanoid {st['rate'] / 1e6:.3f} M steps/s")
         if cpu_peer:
@@ -246,7 +276,7 @@ def format_rows(rows: list[dict]) -> str:
             ("walker_rate", "walker M/s", "{:.3f}"), ("ratio_walker_physics", "walker/phys", "{:.2f}"),
             ("stock_physics_rate", "stock M/s", "{:.3f}"), ("cpu_peer_rate", "cpu M/s", "{:.3f}"),
             ("ratio_walker_cpu", "walker/cpu", "{:.1f}"), ("walker_compile_s", "jit s", "{:.1f}"),
-            ("peak_bytes_per_walker", "B/walker", "{:.0f}")]
+            ("program_bytes_per_walker", "B/walker", "{:.0f}")]
     head = "  ".join(f"{h:>12}" for _, h, _ in cols)
     out = [head]
     for r in rows:
@@ -276,7 +306,7 @@ def markdown_rows(rows: list[dict], cmd: str) -> str:
             f"| {r['walkers']} | {r['dt_ms']:g} ms, newton {r['iterations']}/{r['ls_iterations']} "
             f"| {g('physics_rate', 1e6)} | {g('walker_rate', 1e6)} | {g('ratio_walker_physics', f='{:.2f}')} "
             f"| {g('stock_physics_rate', 1e6)} | {g('cpu_peer_rate', 1e6)} | {g('walker_compile_s', f='{:.1f}')} "
-            f"| {g('warm_first_step_s', f='{:.1f}')} | {g('peak_bytes_per_walker', f='{:.0f}')} | `{cmd}` |")
+            f"| {g('warm_first_step_s', f='{:.1f}')} | {g('program_bytes_per_walker', f='{:.0f}')} | `{cmd}` |")
     return "\n".join(lines)
 
 

@@ -29,6 +29,7 @@ class SimConfig:
     planar: bool = False  # base on slide Y / slide Z / hinge X joints: sagittal plane only (first rung)
     joint_limits: Literal["all", "legs", "none"] = "all"  # limited hinges: all 21, knees+ankles, none
     scan_unroll: int = 1  # lax.scan unroll of the engine's tick loop (speed only, same results)
+    eulerdamp: bool = True  # euler only: False skips the implicit-damping factorisation per step
 
     def validate(self) -> None:
         """Refuse physics settings that cannot run."""
@@ -56,7 +57,8 @@ class SimConfig:
         return PhysicsParams(timestep=self.timestep, solver=self.solver, iterations=self.iterations,
                              ls_iterations=self.ls_iterations, integrator=self.integrator,
                              cone=self.cone, contact_solref=tuple(self.contact_solref),
-                             planar=self.planar, joint_limits=self.joint_limits)
+                             planar=self.planar, joint_limits=self.joint_limits,
+                             eulerdamp=self.eulerdamp)
 
 
 @dataclass(frozen=True)

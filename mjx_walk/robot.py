@@ -130,6 +130,9 @@ class PhysicsParams:
     # Which hinges carry joint-limit constraints: "all" (21), "legs" (knees and ankles: 6), or
     # "none". Each limited joint is one constraint row in MJX whether or not it is at its limit.
     joint_limits: str = "all"
+    # Euler only: integrate joint damping implicitly (MuJoCo's default). False sets
+    # mjDSBL_EULERDAMP, which skips a second mass-matrix factorisation per step.
+    eulerdamp: bool = True
 
 
 # Fraction of torso mass that sits in the head sphere (the rest is the torso box).
@@ -153,6 +156,8 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
     }[phys.integrator]
     opt.cone = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
                 "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}[phys.cone]
+    if not phys.eulerdamp:
+        opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
 
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720

@@ -2,7 +2,7 @@
 # Issue #6 measurements on the GPU machine, in stages that each write their own files under
 # $OUT (so a stage cut off by its time limit loses only itself). Run through the device tool
 # with carry [".whl"] (MuJoCo/MJX wheels + scripts/device_pyarrow_wheel.sh):
-#   bash scripts/device_bench.sh [stage ...]     stages: bench variants big scenario
+#   bash scripts/device_bench.sh [stage ...]     stages: bench variants big scenario scenario1ms
 set -u
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
   2>/dev/null
@@ -17,24 +17,31 @@ for st in $stages; do
     bench)  # whole walker vs physics vs stock vs mujoco.batch at 4096; cold + warm first step
       timeout 300 python3 -m mjx_walk bench configs/paper.toml --walkers 4096 --steps 200 --repeats 5 \
         --cpu-peer --json "$OUT/bench4096.json" --append "$OUT/rows.md" > "$OUT/bench4096.log" 2>&1 ;;
-    variants)  # solver/engine levers as ratios to base, one process
-      timeout 400 python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
-        --repeats 5 --json "$OUT/variants.json" > "$OUT/variants.log" 2>&1 ;;
+    variants)  # solver/engine levers as ratios to base, one process; then XLA's Triton GEMM flag
+      timeout 330 python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+        --repeats 5 --only base,euler_nodamp,ls2,limits_legs,combo,unroll2,dt2ms \
+        --json "$OUT/variants.json" > "$OUT/variants.log" 2>&1 || stamp "variants rc=$?"
+      timeout 120 python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+        --repeats 5 --only base,combo --xla-flags=--xla_gpu_triton_gemm_any=true \
+        --json "$OUT/variants_triton.json" > "$OUT/variants_triton.log" 2>&1 ;;
     big)  # large batches. 32768 did not finish its physics-only compile + warm-up in 200 s
-          # once (4096: 17 s; on the CPU the compile time does not depend on the batch), so
-          # first test the hypothesis that it is XLA's GPU autotuner: the same run with it off
-      stamp "big 32768 autotune off"
-      XLA_FLAGS=--xla_gpu_autotune_level=0 timeout 240 python3 -m mjx_walk bench configs/paper.toml \
-        --walkers 32768 --steps 50 --repeats 3 --no-stock --no-warm --json "$OUT/bench32768_noat.json" \
-        > "$OUT/bench32768_noat.log" 2>&1 || stamp "rc=$?"
-      for n in 16384 32768 65536; do
-        stamp "big $n"
-        timeout 240 python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 --repeats 3 \
-          --no-stock --no-warm --json "$OUT/bench$n.json" > "$OUT/bench$n.log" 2>&1 || stamp "big $n rc=$?"
+          # (4096: 17 s). bench's progress lines now split lowering / XLA compile / first call;
+          # then the hypothesis that it is XLA's GPU autotuner: the same run with it off
+      for v in "32768 default" "32768 --xla_gpu_autotune_level=0" "65536 --xla_gpu_autotune_level=0"; do
+        set -- $v; n=$1; fl=$2; [ "$fl" = default ] && fl=""; tag=$n${fl:+_noat}
+        stamp "big $n ${fl:-default flags}"
+        XLA_FLAGS="$fl" timeout 170 python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 \
+          --repeats 3 --no-stock --no-warm --json "$OUT/bench$tag.json" > "$OUT/bench$tag.log" 2>&1 \
+          || stamp "big $tag rc=$?"
       done ;;
-    scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min), on the 2 ms model
-      timeout 580 python3 -m mjx_walk run configs/paper_2ms.toml --walkers 4096 --out "$OUT/paper2ms_4096" \
-        > "$OUT/paper2ms_4096.log" 2>&1 ;;
+    scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min), on the 2 ms model;
+               # then the first control tick of two fresh processes (the second finds the cache warm)
+      timeout 400 python3 -m mjx_walk run configs/paper_2ms.toml --walkers 4096 --out "$OUT/paper2ms_4096" \
+        > "$OUT/paper2ms_4096.log" 2>&1 || stamp "scenario rc=$?"
+      timeout 150 python3 -c "from mjx_walk import bench; import json
+t = [bench.warm_start_seconds('configs/paper_2ms.toml', [], 4096) for _ in range(2)]
+print(json.dumps({'first_process_first_step_s': t[0], 'warm_first_step_s': t[1]}))" \
+        > "$OUT/warm.log" 2>&1 ;;
     scenario1ms)  # the same on the 1 ms model (projected ~8 min: over the per-call limit)
       timeout 580 python3 -m mjx_walk run configs/paper.toml --walkers 4096 --out "$OUT/paper4096" \
         > "$OUT/paper4096.log" 2>&1 ;;

@@ -14,6 +14,10 @@ def test_bench_tiny_batch_reports_sane_numbers(tmp_path):
         assert math.isfinite(r[k]) and r[k] > 10.0, (k, r[k])  # walker-steps per second
     assert 0.0 < r["ratio_walker_physics"] < 10.0
     assert r["walker_compile_s"] > 0 and r["physics_compile_s"] > 0
+    # XLA compile is part of the user-visible compile time (which adds lowering + first call)
+    assert 0 < r["walker_xla_compile_s"] <= r["walker_compile_s"]
+    # the state of one walker alone is ~25 KB (qpos/qvel/contacts/...); the program needs more
+    assert 1e4 < r["program_bytes_per_walker"] < 1e7
     table = bench.format_rows(rows)
     assert "walker M/s" in table and "\n" in table
     md = bench.markdown_rows(rows, "mjx-walk bench --walkers 2")

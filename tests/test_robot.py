@@ -126,3 +126,15 @@ def test_joint_limit_options():
     assert counts == {"all": 21, "legs": 6, "none": 0}
     with pytest.raises(Exception, match="joint_limits"):
         config.load(None, ['sim.joint_limits="arms"'])
+
+
+def test_eulerdamp_option_sets_the_disable_flag():
+    """sim.eulerdamp = false sets mjDSBL_EULERDAMP; the default leaves it clear."""
+    from mjx_walk import config
+
+    bit = int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
+    on = robot.build_model(phys=config.load(None, []).sim.physics())
+    off = robot.build_model(phys=config.load(None, ['sim.integrator="euler"', "sim.eulerdamp=false"]).sim.physics())
+    assert not on.opt.disableflags & bit
+    assert off.opt.disableflags & bit
+    assert off.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER

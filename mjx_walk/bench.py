@@ -66,7 +66,7 @@ def _median_rate(fn, arg, steps_per_call: int, walkers: int, repeats: int):
     return walkers * steps_per_call / med, times
 
 
-def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1):
+def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1, precision: str = "highest"):
     """jit(scan(vmap(mjx.step))) with a joint PD law to a fixed posture (the trivial law)."""
     import jax
     import jax.numpy as jnp
@@ -84,7 +84,8 @@ def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1):
         return mjx.step(mx, d.replace(ctrl=u))
 
     def rollout(d):
-        return jax.lax.scan(lambda d, _: (jax.vmap(step)(d), None), d, None, length=steps, unroll=unroll)[0]
+        with jax.default_matmul_precision(precision):  # as the engine does (sim.matmul_precision)
+            return jax.lax.scan(lambda d, _: (jax.vmap(step)(d), None), d, None, length=steps, unroll=unroll)[0]
 
     def init(n):
         d0 = mjx.make_data(mx, impl="jax")
@@ -122,11 +123,11 @@ def _aot(fn, *args, note=None, label=""):
 
 
 def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=None,
-                  unroll: int = 1, note=None) -> dict:
+                  unroll: int = 1, note=None, precision: str = "highest") -> dict:
     """Physics-only rate for one model at one batch size."""
     import jax
 
-    fn, init = physics_only_fn(mj_model, steps, standing_q, unroll)
+    fn, init = physics_only_fn(mj_model, steps, standing_q, unroll, precision)
     d = init(walkers)
     t0 = time.perf_counter()
     fn_c, info = _aot(fn, d, note=note, label=f"physics {walkers}")
@@ -233,8 +234,11 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
 
     for n in walkers_list:
         row = {"walkers": n, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
-               "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations}
-        ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll, note)
+               "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations,
+               "matmul_precision": cfg.sim.matmul_precision}
+        prec = cfg.sim.matmul_precision
+        ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll, note,
+                           prec)
         row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"],
                    physics_xla_compile_s=ph["xla_compile_s"],
                    physics_program_bytes_per_walker=(ph["program_bytes"] / n) if ph["program_bytes"] else None)
@@ -249,7 +253,7 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
                        fell_fraction=wk["fell"])
             note(f"{n} walkers: walker {wk['rate'] / 1e6:.3f} M steps/s (compile {wk['compile_s']:.1f} s)")
         if stock_m is not None:
-            st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy(), note=note)
+            st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy(), note=note, precision=prec)
             row.update(stock_physics_rate=st["rate"])
             note(f"{n} walkers: stock humanoid {st['rate'] / 1e6:.3f} M steps/s")
         if cpu_peer:

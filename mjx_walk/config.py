@@ -30,6 +30,11 @@ class SimConfig:
     joint_limits: Literal["all", "legs", "none"] = "all"  # limited hinges: all 21, knees+ankles, none
     scan_unroll: int = 1  # lax.scan unroll of the engine's tick loop (speed only, same results)
     eulerdamp: bool = True  # euler only: False skips the implicit-damping factorisation per step
+    # Precision of float32 matrix products (jax.default_matmul_precision). "default" lets XLA use
+    # TF32 (10-bit mantissa) on Ampere/Hopper GPUs, a ~1e-3 relative error in every product of the
+    # physics (Jacobians, mass matrix, Newton solve) and the controller; "highest" keeps float32.
+    # No effect on CPUs, which always multiply in float32.
+    matmul_precision: Literal["highest", "high", "default"] = "highest"
 
     def validate(self) -> None:
         """Refuse physics settings that cannot run."""

@@ -24,7 +24,7 @@ from mjx_walk.tree import pytree
 from mjx_walk import metrics, robot
 from mjx_walk.config import Config
 from mjx_walk.control.controller import ControlOutput, control_step
-from mjx_walk.control.params import ControllerConfig, to_params
+from mjx_walk.control.params import ControllerConfig
 from mjx_walk.control.state import ControllerState, initial_state
 from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
 
@@ -138,29 +138,37 @@ class Engine:
 
     # ----------------------------------------------------------------- parameters
     def params_from_config(self, cfg: Config, walker: int = 0) -> WalkerParams:
-        """One walker's parameter pytree from a config (seed offset by ``walker``)."""
+        """One walker's parameter pytree from a config (seed offset by ``walker``).
+
+        Leaves are host (numpy) arrays: building thousands of walkers must not cost one device
+        transfer per scalar; ``stack``/``batch_params`` move each batched leaf to the device once.
+        """
         kt, kv = _pad_knots(cfg.scenario.speed_profile)
         sc = cfg.scenario
+        f32 = np.float32
         return WalkerParams(
-            ctrl=to_params(cfg.controller),
-            speed_t=jnp.asarray(kt), speed_v=jnp.asarray(kv),
-            steady_start=jnp.float32(sc.steady_window_start),
-            push_t=jnp.float32(sc.push.time), push_dur=jnp.float32(sc.push.duration),
-            push_f=jnp.array([sc.push.force_x, sc.push.force_y, 0.0], jnp.float32),
-            init_noise=jnp.float32(sc.init_noise), init_speed=jnp.float32(sc.init_speed),
-            init_lateral_speed=jnp.float32(sc.init_lateral_speed),
-            seed=jnp.uint32(sc.seed + walker),
+            ctrl=jax.tree.map(lambda v: np.asarray(v, f32), cfg.controller),
+            speed_t=np.asarray(kt, f32), speed_v=np.asarray(kv, f32),
+            steady_start=f32(sc.steady_window_start),
+            push_t=f32(sc.push.time), push_dur=f32(sc.push.duration),
+            push_f=np.array([sc.push.force_x, sc.push.force_y, 0.0], f32),
+            init_noise=f32(sc.init_noise), init_speed=f32(sc.init_speed),
+            init_lateral_speed=f32(sc.init_lateral_speed),
+            seed=np.uint32(sc.seed + walker),
         )
 
     @staticmethod
     def stack(params: Sequence[WalkerParams]) -> WalkerParams:
-        """Batch a list of per-walker params along a new leading axis."""
-        return jax.tree.map(lambda *xs: jnp.stack(xs), *params)
+        """Batch a list of per-walker params along a new leading axis (stacked on the host)."""
+        return jax.tree.map(lambda *xs: jnp.asarray(np.stack([np.asarray(x) for x in xs])), *params)
 
     def batch_params(self, cfg: Config, walkers: int | None = None) -> WalkerParams:
         """``walkers`` copies of one config's params with seeds seed, seed+1, ..."""
         n = walkers or cfg.scenario.walkers
-        return self.stack([self.params_from_config(cfg, i) for i in range(n)])
+        one = self.params_from_config(cfg, 0)
+        batch = jax.tree.map(lambda x: np.broadcast_to(x, (n,) + np.shape(x)), one)
+        seeds = (np.uint64(cfg.scenario.seed) + np.arange(n, dtype=np.uint64)).astype(np.uint32)
+        return jax.tree.map(jnp.asarray, batch.replace(seed=seeds))
 
     # ----------------------------------------------------------------- one walker
     def _init_one(self, p: WalkerParams) -> WalkerState:
@@ -235,7 +243,13 @@ class Engine:
     def init(self, params: WalkerParams) -> WalkerState:
         """Initial states of a batch of walkers."""
         if "init" not in self._segment_cache:
-            self._segment_cache["init"] = jax.jit(jax.vmap(self._init_one))
+            prec = self.cfg.sim.matmul_precision
+
+            def init_b(params):
+                with jax.default_matmul_precision(prec):  # sim.matmul_precision: see SimConfig
+                    return jax.vmap(self._init_one)(params)
+
+            self._segment_cache["init"] = jax.jit(init_b)
         return self._segment_cache["init"](params)
 
     def segment_fn(self, frames: int, decim: int, record: int) -> Callable:
@@ -246,7 +260,13 @@ class Engine:
         tick_b = jax.vmap(self._tick, in_axes=(0, 0, None))
         frame_b = jax.vmap(self._frame)
 
+        prec = self.cfg.sim.matmul_precision
+
         def segment(params, ws, t_end):
+            with jax.default_matmul_precision(prec):  # every dot of the rollout, at trace time
+                return segment_body(params, ws, t_end)
+
+        def segment_body(params, ws, t_end):
             def inner(ws, _):
                 ws, aux = tick_b(params, ws, t_end)
                 return ws, None

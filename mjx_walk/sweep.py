@@ -680,11 +680,10 @@ def _chunk_done(out: Path, k: int, expect: list[int]) -> bool:
 
 
 def stack_params(plist):
-    """Batch per-walker params (host-side stacking, same dtypes as ``Engine.stack``)."""
-    import jax
-    import jax.numpy as jnp
+    """Batch per-walker params (host-side stacking: ``Engine.stack``)."""
+    from mjx_walk.engine import Engine
 
-    return jax.tree.map(lambda *xs: jnp.asarray(np.stack([np.asarray(x) for x in xs])), *plist)
+    return Engine.stack(plist)
 
 
 def chunk_params(eng, spec: Spec, walkers: list[Walker], batch: int):

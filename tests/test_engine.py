@@ -85,3 +85,51 @@ def test_scan_unroll_changes_speed_not_results(engine, small_cfg):
     np.testing.assert_allclose(q2, q1, atol=2e-4)
     with pytest.raises(Exception, match="scan_unroll"):
         config.load(None, ["sim.scan_unroll=0"])
+
+
+def test_batch_params_is_one_host_build_per_batch(engine, small_cfg):
+    """batch_params == stacking each walker's params; 65 536 walkers build without per-walker work."""
+    import time
+
+    few = engine.batch_params(small_cfg, 5)
+    ref = engine.stack([engine.params_from_config(small_cfg, i) for i in range(5)])
+    for a, b in zip(jax.tree.leaves(few), jax.tree.leaves(ref)):
+        assert a.dtype == b.dtype and a.shape == b.shape
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(np.asarray(few.seed), small_cfg.scenario.seed + np.arange(5))
+    t0 = time.perf_counter()
+    big = engine.batch_params(small_cfg, 65536)
+    # per-walker construction took ~4 ms a walker (256 s here); one build per leaf takes < 1 s
+    assert time.perf_counter() - t0 < 20.0
+    assert big.ctrl.k1.shape == (65536,) and int(big.seed[-1]) == small_cfg.scenario.seed + 65535
+
+
+def _dot_precisions(jaxpr, out):
+    for e in jaxpr.eqns:
+        if e.primitive.name == "dot_general":
+            out.append(e.params.get("precision"))
+        for v in e.params.values():
+            for sub in (v if isinstance(v, (list, tuple)) else [v]):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    _dot_precisions(inner, out)
+    return out
+
+
+@pytest.mark.parametrize("prec", ["highest", "default"])
+def test_matmul_precision_reaches_every_product(prec):
+    """sim.matmul_precision is traced into each dot of the rollout (GPU TF32 off by default)."""
+    from mjx_walk import engine as engine_mod
+
+    cfg = config.load(None, [f'sim.matmul_precision="{prec}"'])
+    eng = engine_mod.Engine(cfg)
+    p = eng.batch_params(cfg, 2)
+    ws = eng.init(p)
+    jp = jax.make_jaxpr(eng.segment_fn(1, 2, 0))(p, ws, jax.numpy.float32(1.0))
+    precs = {str(x) for x in _dot_precisions(jp.jaxpr, [])}
+    assert precs, "the rollout has matrix products"
+    highest = "(Precision.HIGHEST, Precision.HIGHEST)"
+    if prec == "highest":
+        assert precs == {highest}
+    else:  # MJX pins a few products itself; the rest follow the setting
+        assert "(Precision.DEFAULT, Precision.DEFAULT)" in precs

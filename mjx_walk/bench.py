@@ -209,7 +209,7 @@ def stock_humanoid_model():
 def warm_start_seconds(config_path: str | None, sets: list[str], walkers: int) -> float:
     """Seconds a fresh process needs to reach its first completed control tick (cache warm)."""
     code = ("import time,sys; t0=time.perf_counter(); import logging; logging.disable(logging.WARNING);"
-            "from mjx_walk import config, engine; engine.enable_compilation_cache();"
+            "from mjx_walk import cli, config, engine; cli.xla_gpu_defaults(); engine.enable_compilation_cache();"
             f"cfg=config.load({config_path!r}, {sets!r}); e=engine.Engine(cfg);"
             f"r=e.run(e.batch_params(cfg,{walkers}), e.ctrl_dt); print(time.perf_counter()-t0)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)

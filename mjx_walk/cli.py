@@ -14,6 +14,25 @@ def _quiet_imports():
     # MJX tries to import NVIDIA Warp at import time and logs when it is absent; not our concern.
     logging.getLogger().setLevel(logging.ERROR)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+    xla_gpu_defaults()
+
+
+def xla_gpu_defaults() -> str:
+    """XLA flags for the GPU unless the user set them: the autotuner off (docs/benchmarks.md).
+
+    With XLA's default autotuning, compiling a rollout on an H100 took minutes for some programs
+    (physics only at 32 768 walkers, twice; the ls_iterations = 2 walker) and ~10 s with
+    ``--xla_gpu_autotune_level=0``, at the same speed within 1 %. Set
+    ``XLA_FLAGS=--xla_gpu_autotune_level=4`` to get XLA's default back. No effect on CPUs.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_gpu_autotune_level" not in flags:
+        flags = (flags + " --xla_gpu_autotune_level=0").strip()
+        os.environ["XLA_FLAGS"] = flags
+    return flags
+
+
+CPU_HANG_WALKERS = 512  # smallest batch seen to hang on the 2-core CPU (256 ran)
 
 
 class UsageError(Exception):
@@ -85,6 +104,10 @@ def cmd_run(a) -> int:
     print(f"mjx-walk run: {cfg.scenario.walkers} walker(s), {cfg.scenario.duration:g} s simulated, "
           f"dt {cfg.sim.timestep * 1e3:g} ms, control {1 / cfg.sim.control_dt:g} Hz, "
           f"device {jax.devices()[0].platform}", file=sys.stderr)
+    if jax.devices()[0].platform == "cpu" and cfg.scenario.walkers >= CPU_HANG_WALKERS:
+        print(f"mjx-walk run: warning: on a CPU, batches of {CPU_HANG_WALKERS}+ walkers have hung in XLA's "
+              "CPU runtime (jax 0.10.2, 2 cores; docs/benchmarks.md); use fewer walkers or a GPU",
+              file=sys.stderr)
     res = eng.run(params, cfg.scenario.duration, record=record, record_hz=record_hz,
                   progress=_progress if cfg.scenario.duration >= 5 else None)
     steps = res.ticks * cfg.scenario.walkers

@@ -46,7 +46,9 @@ def main(argv=None) -> int:
 
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + a.xla_flags).strip()
 
-    from mjx_walk import bench, config, engine
+    from mjx_walk import bench, cli, config, engine
+
+    cli.xla_gpu_defaults()  # as mjx-walk does (autotuner off unless XLA_FLAGS names a level)
 
     engine.enable_compilation_cache()
     names = [n for n in a.only.split(",") if n]

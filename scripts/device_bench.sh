@@ -24,15 +24,12 @@ for st in $stages; do
       timeout 120 python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
         --repeats 5 --only base,combo --xla-flags=--xla_gpu_triton_gemm_any=true \
         --json "$OUT/variants_triton.json" > "$OUT/variants_triton.log" 2>&1 ;;
-    big)  # large batches. 32768 did not finish its physics-only compile + warm-up in 200 s
-          # (4096: 17 s). bench's progress lines now split lowering / XLA compile / first call;
-          # then the hypothesis that it is XLA's GPU autotuner: the same run with it off
-      for v in "32768 default" "32768 --xla_gpu_autotune_level=0" "65536 --xla_gpu_autotune_level=0"; do
-        set -- $v; n=$1; fl=$2; [ "$fl" = default ] && fl=""; tag=$n${fl:+_noat}
-        stamp "big $n ${fl:-default flags}"
-        XLA_FLAGS="$fl" timeout 170 python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 \
-          --repeats 3 --no-stock --no-warm --json "$OUT/bench$tag.json" > "$OUT/bench$tag.log" 2>&1 \
-          || stamp "big $tag rc=$?"
+    big)  # large batches, whole walker + physics (the CLI turns XLA's autotuner off: it stalled
+          # compiles at 32768; parameters are built on the host since the walker stalled there)
+      for n in 32768 65536; do
+        stamp "big $n"
+        timeout 200 python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 --repeats 3 \
+          --no-stock --no-warm --json "$OUT/bench$n.json" > "$OUT/bench$n.log" 2>&1 || stamp "big $n rc=$?"
       done ;;
     scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min), on the 2 ms model;
                # then the first control tick of two fresh processes (the second finds the cache warm)

@@ -76,3 +76,15 @@ def test_run_writes_metrics(tmp_path):
     assert len(meta["walkers"]) == 3
     assert meta["config"]["scenario"]["walkers"] == 3
     assert {"speed_err_rms", "step_length_mean", "cost_of_transport", "cap_activations"} <= set(meta["walkers"][0])
+
+
+def test_xla_gpu_defaults_respect_the_users_flags(monkeypatch):
+    """The CLI turns XLA's GPU autotuner off unless XLA_FLAGS already sets its level."""
+    from mjx_walk import cli
+
+    monkeypatch.setenv("XLA_FLAGS", "--xla_gpu_triton_gemm_any=true")
+    assert cli.xla_gpu_defaults() == "--xla_gpu_triton_gemm_any=true --xla_gpu_autotune_level=0"
+    monkeypatch.setenv("XLA_FLAGS", "--xla_gpu_autotune_level=4")
+    assert cli.xla_gpu_defaults() == "--xla_gpu_autotune_level=4"
+    monkeypatch.delenv("XLA_FLAGS")
+    assert cli.xla_gpu_defaults() == "--xla_gpu_autotune_level=0"

@@ -2,7 +2,7 @@
 # Issue #6 measurements on the GPU machine, in stages that each write their own files under
 # $OUT (so a stage cut off by its time limit loses only itself). Run through the device tool
 # with carry [".whl"] (MuJoCo/MJX wheels + scripts/device_pyarrow_wheel.sh):
-#   bash scripts/device_bench.sh [stage ...]     stages: bench variants big scenario scenario1ms
+#   bash scripts/device_bench.sh [stage ...]     stages: bench variants big scenario precision scenario1ms
 set -u
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
   2>/dev/null
@@ -39,6 +39,13 @@ for st in $stages; do
 t = [bench.warm_start_seconds('configs/paper_2ms.toml', [], 4096) for _ in range(2)]
 print(json.dumps({'first_process_first_step_s': t[0], 'warm_first_step_s': t[1]}))" \
         > "$OUT/warm.log" 2>&1 ;;
+    precision)  # is TF32 what broke the GPU walk? 1024 walkers x 100 s of the 2 ms scenario, both ways
+      for pr in default highest; do
+        timeout 250 python3 -m mjx_walk run configs/paper_2ms.toml --walkers 1024 --duration 100 \
+          --set scenario.init_noise=0.01 --set "sim.matmul_precision=\"$pr\"" --out "$OUT/prec_$pr" \
+          > "$OUT/prec_$pr.log" 2>&1 || stamp "precision $pr rc=$?"
+        grep "walkers standing" "$OUT/prec_$pr.log" | tee -a "$OUT/stages.log"
+      done ;;
     scenario1ms)  # the same on the 1 ms model (projected ~8 min: over the per-call limit)
       timeout 580 python3 -m mjx_walk run configs/paper.toml --walkers 4096 --out "$OUT/paper4096" \
         > "$OUT/paper4096.log" 2>&1 ;;

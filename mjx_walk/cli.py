@@ -14,7 +14,6 @@ def _quiet_imports():
     # MJX tries to import NVIDIA Warp at import time and logs when it is absent; not our concern.
     logging.getLogger().setLevel(logging.ERROR)
     os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
-    xla_gpu_defaults()
 
 
 def xla_gpu_defaults() -> str:
@@ -215,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Entry point of the ``mjx-walk`` console script."""
     _quiet_imports()
+    xla_gpu_defaults()  # before JAX starts its backend
     parser = build_parser()
     a = parser.parse_args(argv)
     if getattr(a, "config", None) and not os.path.exists(a.config):

@@ -24,7 +24,7 @@ from mjx_walk.tree import pytree
 from mjx_walk import metrics, robot
 from mjx_walk.config import Config
 from mjx_walk.control.controller import ControlOutput, control_step
-from mjx_walk.control.params import ControllerConfig
+from mjx_walk.control.params import ControllerConfig, to_params
 from mjx_walk.control.state import ControllerState, initial_state
 from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
 
@@ -147,7 +147,7 @@ class Engine:
         sc = cfg.scenario
         f32 = np.float32
         return WalkerParams(
-            ctrl=jax.tree.map(lambda v: np.asarray(v, f32), cfg.controller),
+            ctrl=to_params(cfg.controller),
             speed_t=np.asarray(kt, f32), speed_v=np.asarray(kv, f32),
             steady_start=f32(sc.steady_window_start),
             push_t=f32(sc.push.time), push_dur=f32(sc.push.duration),
@@ -263,10 +263,6 @@ class Engine:
         prec = self.cfg.sim.matmul_precision
 
         def segment(params, ws, t_end):
-            with jax.default_matmul_precision(prec):  # every dot of the rollout, at trace time
-                return segment_body(params, ws, t_end)
-
-        def segment_body(params, ws, t_end):
             def inner(ws, _):
                 ws, aux = tick_b(params, ws, t_end)
                 return ws, None
@@ -282,7 +278,8 @@ class Engine:
                              v_t[:record])
                 return ws, fr
 
-            return jax.lax.scan(outer, ws, None, length=frames)
+            with jax.default_matmul_precision(prec):  # every dot of the rollout, at trace time
+                return jax.lax.scan(outer, ws, None, length=frames)
 
         fn = jax.jit(segment, donate_argnums=(1,))
         self._segment_cache[key] = fn

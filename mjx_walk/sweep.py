@@ -679,13 +679,6 @@ def _chunk_done(out: Path, k: int, expect: list[int]) -> bool:
     return True
 
 
-def stack_params(plist):
-    """Batch per-walker params (host-side stacking: ``Engine.stack``)."""
-    from mjx_walk.engine import Engine
-
-    return Engine.stack(plist)
-
-
 def chunk_params(eng, spec: Spec, walkers: list[Walker], batch: int):
     """Params of a chunk's walkers, padded to ``batch`` with copies of the last walker."""
     by_point = {}
@@ -696,7 +689,7 @@ def chunk_params(eng, spec: Spec, walkers: list[Walker], batch: int):
         p = by_point[w.point]
         plist.append(p.replace(seed=np.uint32(w.seed)))
     plist += [plist[-1]] * (batch - len(plist))
-    return stack_params(plist)
+    return eng.stack(plist)
 
 
 class Progress:

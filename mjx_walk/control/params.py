@@ -10,7 +10,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import jax
-import jax.numpy as jnp
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -92,8 +92,8 @@ jax.tree_util.register_dataclass(ControllerConfig)
 
 
 def to_params(cfg: ControllerConfig) -> ControllerConfig:
-    """Same dataclass with every gain as a float32 array (traced when jitted)."""
-    return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), cfg)
+    """Same dataclass with every gain as a host float32 array (traced data once jitted)."""
+    return jax.tree.map(lambda v: np.asarray(v, np.float32), cfg)
 
 
 def markdown_table() -> str:

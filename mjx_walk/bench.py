@@ -66,11 +66,16 @@ def _median_rate(fn, arg, steps_per_call: int, walkers: int, repeats: int):
     return walkers * steps_per_call / med, times
 
 
-def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1, precision: str = "highest"):
+def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1, precision: str = "highest",
+                    cpu_cholesky: str = "auto"):
     """jit(scan(vmap(mjx.step))) with a joint PD law to a fixed posture (the trivial law)."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
+
+    from mjx_walk import xla_cpu
+
+    xla_cpu.use_cpu_cholesky(cpu_cholesky)  # as the engine does (sim.cpu_cholesky; CPU only)
 
     mx = mjx.put_model(mj_model, impl="jax")
     nu = mj_model.nu
@@ -123,11 +128,11 @@ def _aot(fn, *args, note=None, label=""):
 
 
 def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=None,
-                  unroll: int = 1, note=None, precision: str = "highest") -> dict:
+                  unroll: int = 1, note=None, precision: str = "highest", cpu_cholesky: str = "auto") -> dict:
     """Physics-only rate for one model at one batch size."""
     import jax
 
-    fn, init = physics_only_fn(mj_model, steps, standing_q, unroll, precision)
+    fn, init = physics_only_fn(mj_model, steps, standing_q, unroll, precision, cpu_cholesky)
     d = init(walkers)
     t0 = time.perf_counter()
     fn_c, info = _aot(fn, d, note=note, label=f"physics {walkers}")
@@ -238,7 +243,7 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
                "matmul_precision": cfg.sim.matmul_precision}
         prec = cfg.sim.matmul_precision
         ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll, note,
-                           prec)
+                           prec, cfg.sim.cpu_cholesky)
         row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"],
                    physics_xla_compile_s=ph["xla_compile_s"],
                    physics_program_bytes_per_walker=(ph["program_bytes"] / n) if ph["program_bytes"] else None)
@@ -253,7 +258,8 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
                        fell_fraction=wk["fell"])
             note(f"{n} walkers: walker {wk['rate'] / 1e6:.3f} M steps/s (compile {wk['compile_s']:.1f} s)")
         if stock_m is not None:
-            st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy(), note=note, precision=prec)
+            st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy(), note=note, precision=prec,
+                               cpu_cholesky=cfg.sim.cpu_cholesky)
             row.update(stock_physics_rate=st["rate"])
             note(f"{n} walkers: stock humanoid {st['rate'] / 1e6:.3f} M steps/s")
         if cpu_peer:
@@ -328,7 +334,7 @@ def insert_rows(text: str, rows_md: str) -> str:
 
 def cmd_bench(a) -> int:
     """Entry of ``mjx-walk bench``."""
-    from mjx_walk import cli, engine
+    from mjx_walk import cli
 
     try:
         walkers = [int(x) for x in a.walkers.split(",") if x.strip()]
@@ -339,7 +345,8 @@ def cmd_bench(a) -> int:
     if a.steps < 1 or a.repeats < 1:
         raise cli.UsageError("--steps and --repeats must be >= 1")
     cfg = cli._load_config(a.config, a.set)
-    engine.enable_compilation_cache()
+    # No persistent cache in this process: "JIT s (cold)" must not read an earlier run's entries
+    # (an H200 row once showed 10.8 s for a 43 s compile). The warm-start processes use the cache.
     rows = run_bench(cfg, a.config, a.set, walkers, a.steps, a.repeats, physics_only=a.physics_only,
                      cpu_peer=a.cpu_peer, stock=not a.no_stock, warm=not a.no_warm)
     print(f"device: {_device()}  versions: {_versions()}")

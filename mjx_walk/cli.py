@@ -31,7 +31,6 @@ def xla_gpu_defaults() -> str:
     return flags
 
 
-CPU_HANG_WALKERS = 512  # smallest batch seen to hang on the 2-core CPU (256 ran), see run()
 
 
 class UsageError(Exception):
@@ -103,12 +102,6 @@ def cmd_run(a) -> int:
     print(f"mjx-walk run: {cfg.scenario.walkers} walker(s), {cfg.scenario.duration:g} s simulated, "
           f"dt {cfg.sim.timestep * 1e3:g} ms, control {1 / cfg.sim.control_dt:g} Hz, "
           f"device {jax.devices()[0].platform}", file=sys.stderr)
-    second_factor = not (cfg.sim.integrator == "euler" and not cfg.sim.eulerdamp)
-    if jax.devices()[0].platform == "cpu" and cfg.scenario.walkers >= CPU_HANG_WALKERS and second_factor:
-        print(f"mjx-walk run: warning: on a CPU, batches of {CPU_HANG_WALKERS}+ walkers have hung in the "
-              "integrator's mass-matrix factorisation (XLA CPU, jax 0.10.2; docs/benchmarks.md); "
-              "--set sim.integrator='\"euler\"' --set sim.eulerdamp=false avoids it",
-              file=sys.stderr)
     res = eng.run(params, cfg.scenario.duration, record=record, record_hz=record_hz,
                   progress=_progress if cfg.scenario.duration >= 5 else None)
     steps = res.ticks * cfg.scenario.walkers

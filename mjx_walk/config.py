@@ -35,6 +35,10 @@ class SimConfig:
     # physics (Jacobians, mass matrix, Newton solve) and the controller; "highest" keeps float32.
     # No effect on CPUs, which always multiply in float32.
     matmul_precision: Literal["highest", "high", "default"] = "highest"
+    # How batched Cholesky factorisations lower on a CPU: "xla" (a loop of plain XLA ops),
+    # "lapack" (jaxlib's kernel, which deadlocks XLA's CPU thread pool at 64+ walkers), "auto"
+    # (LAPACK up to 16 walkers, where it is faster and never hung; the loop above): xla_cpu.py.
+    cpu_cholesky: Literal["auto", "xla", "lapack"] = "auto"
 
     def validate(self) -> None:
         """Refuse physics settings that cannot run."""

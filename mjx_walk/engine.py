@@ -21,7 +21,7 @@ import numpy as np
 from mujoco import mjx
 from mjx_walk.tree import pytree
 
-from mjx_walk import metrics, robot
+from mjx_walk import metrics, robot, xla_cpu
 from mjx_walk.config import Config
 from mjx_walk.control.controller import ControlOutput, control_step
 from mjx_walk.control.params import ControllerConfig, to_params
@@ -125,6 +125,7 @@ class Engine:
 
     def __init__(self, cfg: Config):
         self.cfg = cfg
+        xla_cpu.use_cpu_cholesky(cfg.sim.cpu_cholesky)  # before anything compiles (CPU only)
         self.mj_model = robot.build_model(cfg.robot, cfg.sim.physics())
         self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.mx = mjx.put_model(self.mj_model, impl="jax")

@@ -14,13 +14,13 @@ reproducer in ``tests/test_xla_cpu.py``). It needs a batch large enough for the 
 
 ``use_cpu_cholesky("auto")`` (the default, called by ``Engine``) lowers ``cholesky_p`` on the CPU
 to :func:`loop_cholesky` (plain XLA ops in a 27-step loop, no custom call, no thread pool of its
-own) for batches of more than ``LAPACK_MAX_BATCH`` matrices, and keeps LAPACK below: a loop step
-costs a few microseconds of dispatch on the CPU, so at 4 walkers the whole walker runs at 0.65 x
-with the loop, while at such batches LAPACK does not split and cannot deadlock (the reproducer
-runs at 4-64 matrices; the smallest hung program seen had 64 walkers; every test batch of 2-36
-walkers has run for months). ``"xla"`` uses the loop at every batch, ``"lapack"`` JAX's own
-lowering at every batch. GPUs are not affected (their lowering is cuSOLVER's). The choice is
-process-wide (a JAX lowering rule) and applies to programs compiled after it.
+own) for batches of more than ``LAPACK_MAX_BATCH`` matrices, and keeps LAPACK up to it, where no
+hang was ever seen (the reproducer runs at 4-64 matrices, the smallest hung program had 64
+walkers, every test and sweep batch of 2-36 walkers ran) and where LAPACK is 1.8-2.3 x faster
+(physics alone on the 2-core CPU: 10.5 vs 5.8 k steps/s at 4 walkers, 16.3 vs 7.0 k at 16).
+``"xla"`` uses the loop at every batch, ``"lapack"`` JAX's own lowering at every batch. GPUs are
+not affected (their lowering is cuSOLVER's). The choice is process-wide (a JAX lowering rule)
+and applies to programs compiled after it.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import math
 import jax.numpy as jnp
 from jax import lax
 
-LAPACK_MAX_BATCH = 16  # "auto": LAPACK for batches of at most this many matrices, the loop above
+LAPACK_MAX_BATCH = 32  # "auto": LAPACK for batches of at most this many matrices, the loop above
 
 
 def loop_cholesky(a):
@@ -49,7 +49,7 @@ def loop_cholesky(a):
         s = a_j - jnp.sum(L * l_j[..., None, :], axis=-1)
         d = jnp.sqrt(lax.dynamic_index_in_dim(s, j, axis=-1, keepdims=True))
         col = jnp.where(rows > j, s / d, jnp.where(rows == j, d, 0.0))
-        return L + col[..., :, None] * (rows == j).astype(a.dtype)
+        return lax.dynamic_update_index_in_dim(L, col[..., :, None], j, axis=-1)  # in place
 
     L = lax.fori_loop(0, n, column, jnp.zeros_like(a))
     ok = jnp.all(jnp.isfinite(L) & (jnp.diagonal(L, axis1=-2, axis2=-1)[..., None, :] > 0),

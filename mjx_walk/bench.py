@@ -211,16 +211,34 @@ def stock_humanoid_model():
     return m
 
 
-def warm_start_seconds(config_path: str | None, sets: list[str], walkers: int) -> float:
-    """Seconds a fresh process needs to reach its first completed control tick (cache warm)."""
-    code = ("import time,sys; t0=time.perf_counter(); import logging; logging.disable(logging.WARNING);"
-            "from mjx_walk import cli, config, engine; cli.xla_gpu_defaults(); engine.enable_compilation_cache();"
-            f"cfg=config.load({config_path!r}, {sets!r}); e=engine.Engine(cfg);"
-            f"r=e.run(e.batch_params(cfg,{walkers}), e.ctrl_dt); print(time.perf_counter()-t0)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900)
+def warm_start_seconds(config_path: str | None, sets: list[str], walkers: int,
+                       exec_cache: bool = True, cache_dir: str | None = None) -> dict:
+    """A fresh process's time to its first completed control tick, s, and where it went.
+
+    Keys: ``total_s`` and its parts ``import_s`` (python, jax, mujoco, this package), ``engine_s``
+    (model build, backend start, ``put_model``), ``params_s``, ``load_or_compile_s`` (init and
+    segment programs: traced + lowered + cache read, or loaded whole), ``first_tick_s``; and
+    ``exec_cache`` (hit/miss per program) and ``qpos_sha256`` (of the state after that tick).
+    ``exec_cache=False`` turns off the stored executables (``mjx_walk.aot``), leaving only JAX's
+    persistent compilation cache; ``cache_dir`` replaces the user's cache (``MJX_WALK_CACHE``).
+    """
+    code = ("import time,sys,json; t0=time.perf_counter(); import logging; logging.disable(logging.WARNING);"
+            "from mjx_walk import cli, config, engine; import jax; t1=time.perf_counter();"
+            "cli.xla_gpu_defaults(); engine.enable_compilation_cache();"
+            f"cfg=config.load({config_path!r}, {sets!r}); e=engine.Engine(cfg); t2=time.perf_counter();"
+            f"p=e.batch_params(cfg,{walkers}); jax.block_until_ready(p); t3=time.perf_counter();"
+            "r=e.run(p, e.ctrl_dt); t4=time.perf_counter(); import hashlib, numpy as np;"
+            "print(json.dumps({'total_s': t4-t0, 'import_s': t1-t0, 'engine_s': t2-t1, 'params_s': t3-t2,"
+            "'load_or_compile_s': r.compile_s, 'first_tick_s': r.wall_s-r.compile_s, 'exec_cache': e.exec_cache,"
+            "'qpos_sha256': hashlib.sha256(np.asarray(r.state.data.qpos).tobytes()).hexdigest()}))")
+    env = dict(os.environ, MJX_WALK_EXEC_CACHE="1" if exec_cache else "0")
+    if cache_dir:
+        env["MJX_WALK_CACHE"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900,
+                         env=env)
     if out.returncode != 0:
-        raise RuntimeError(out.stderr[-2000:])
-    return float(out.stdout.strip().splitlines()[-1])
+        raise RuntimeError(f"fresh process exited with {out.returncode}: {out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, physics_only=False,
@@ -271,12 +289,27 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
         print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}),
               file=sys.stderr, flush=True)
     if warm:
-        # two fresh processes doing the same first tick: the first fills the persistent cache
-        # for that rollout (it is cold unless an earlier run of this shape filled it), the
-        # second reads it: the warm start a user sees on a rerun
-        first = warm_start_seconds(config_path, list(sets), walkers_list[0])
-        rows[0]["first_process_first_step_s"] = first
-        rows[0]["warm_first_step_s"] = warm_start_seconds(config_path, list(sets), walkers_list[0])
+        # Four fresh processes, each the same first tick: JAX's cache alone (filled, then read),
+        # then the stored executables (stored from a fresh compile with JAX's cache skipped, then
+        # loaded). A failed process is reported, and the rows measured above are kept.
+        n0 = walkers_list[0]
+        runs = {}
+        for name, ex in (("first", False), ("jax_cache", False), ("exec_store", True), ("exec_cache", True)):
+            try:
+                runs[name] = warm_start_seconds(config_path, list(sets), n0, exec_cache=ex)
+            except (RuntimeError, subprocess.TimeoutExpired, ValueError) as e:
+                runs[name] = {"error": str(e)[-500:] or type(e).__name__}
+            v = runs[name]
+            note(f"fresh process, {name}: " + ", ".join(
+                f"{p} {x:.1f} s" if isinstance(x, float) else f"{p} {x}" for p, x in v.items()
+                if p != "qpos_sha256"))
+        rows[0]["warm_start_parts"] = runs
+        for key, name in (("first_process_first_step_s", "first"),
+                          ("warm_first_step_jax_cache_s", "jax_cache"), ("warm_first_step_s", "exec_cache")):
+            if "total_s" in runs[name]:
+                rows[0][key] = runs[name]["total_s"]
+        digests = {v["qpos_sha256"] for v in runs.values() if "qpos_sha256" in v}
+        rows[0]["warm_same_state"] = len(digests) == 1
     return rows
 
 
@@ -351,10 +384,12 @@ def cmd_bench(a) -> int:
                      cpu_peer=a.cpu_peer, stock=not a.no_stock, warm=not a.no_warm)
     print(f"device: {_device()}  versions: {_versions()}")
     print(format_rows(rows))
-    if "warm_first_step_s" in rows[0]:
+    if all(k in rows[0] for k in ("first_process_first_step_s", "warm_first_step_jax_cache_s",
+                                   "warm_first_step_s")):
         print(f"first control tick of a fresh process ({rows[0]['walkers']} walkers): "
-              f"{rows[0]['first_process_first_step_s']:.1f} s, then {rows[0]['warm_first_step_s']:.1f} s "
-              "in a second one (persistent compilation cache warm)")
+              f"{rows[0]['first_process_first_step_s']:.1f} s; then "
+              f"{rows[0]['warm_first_step_jax_cache_s']:.1f} s with JAX's compilation cache alone and "
+              f"{rows[0]['warm_first_step_s']:.1f} s with the stored executables too (mjx_walk.aot)")
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"device": _device(), "versions": _versions(), "rows": rows}, f, indent=1)

@@ -9,6 +9,7 @@ never reads values inside a segment.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import os
 import time
@@ -21,7 +22,7 @@ import numpy as np
 from mujoco import mjx
 from mjx_walk.tree import pytree
 
-from mjx_walk import metrics, robot, xla_cpu
+from mjx_walk import aot, metrics, robot, xla_cpu
 from mjx_walk.config import Config
 from mjx_walk.control.controller import ControlOutput, control_step
 from mjx_walk.control.params import ControllerConfig, to_params
@@ -39,6 +40,7 @@ def enable_compilation_cache(path: str | None = None) -> str:
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    aot.set_dir(path.rstrip("/") + "-exec")  # whole executables beside it (mjx_walk.aot)
     return path
 
 
@@ -136,6 +138,10 @@ class Engine:
         self._segment_cache = {}
         self._compiled = {}
         self.compile_count = 0  # segment compilations so far (one per batch shape)
+        self.exec_cache = {}  # program -> "hit" / "miss" / "off" / "unsupported" (mjx_walk.aot)
+        buf = np.empty(mujoco.mj_sizeModel(self.mj_model), np.uint8)
+        mujoco.mj_saveModel(self.mj_model, None, buf)
+        self._static = (hashlib.sha256(buf.tobytes()).hexdigest(), repr(cfg.robot), repr(cfg.sim))
 
     # ----------------------------------------------------------------- parameters
     def params_from_config(self, cfg: Config, walker: int = 0) -> WalkerParams:
@@ -251,7 +257,12 @@ class Engine:
                     return jax.vmap(self._init_one)(params)
 
             self._segment_cache["init"] = jax.jit(init_b)
-        return self._segment_cache["init"](params)
+        n = int(jax.tree.leaves(params)[0].shape[0])
+        ckey = ("init", n)
+        if ckey not in self._compiled:
+            self._compiled[ckey], self.exec_cache["init"] = aot.compile_cached(
+                self._segment_cache["init"], (params,), self._static + ckey)
+        return self._compiled[ckey](params)
 
     def segment_fn(self, frames: int, decim: int, record: int) -> Callable:
         """The jitted segment: ``frames * decim`` ticks for a batch; records ``record`` walkers."""
@@ -307,7 +318,8 @@ class Engine:
         ckey = (frames, decim, record, n_walkers)
         compiled = self._compiled.get(ckey)
         if compiled is None:
-            compiled = fn.lower(params, ws, t_end).compile()
+            compiled, self.exec_cache["segment"] = aot.compile_cached(
+                fn, (params, ws, t_end), self._static + ckey)
             self._compiled[ckey] = compiled
             self.compile_count += 1
         compile_s = time.perf_counter() - t0

@@ -57,6 +57,37 @@ class RobotIndex:
         return joint_names()[i]
 
 
+def contact_slot_geoms_traced(m: mujoco.MjModel) -> np.ndarray:
+    """(ncon, 2) geom pair of every MJX contact slot, read from one jitted ``mjx.forward``."""
+    mx = mjx.put_model(m, impl="jax")
+    dx = mjx.make_data(mx, impl="jax")
+    dx = jax.jit(mjx.forward)(mx, dx.replace(qpos=jnp.asarray(m.key_qpos[0])))
+    return np.asarray(dx._impl.contact.geom)
+
+
+def contact_slot_geoms(m: mujoco.MjModel) -> np.ndarray:
+    """(ncon, 2) geom pair of every MJX contact slot, in MJX's slot order, without tracing.
+
+    MJX lays its contact slots out statically: its collision driver's geom-pair groups, each
+    repeated by its collision function's contact count, concatenated by condim. Reading that
+    layout costs nothing; a jitted forward pass (``contact_slot_geoms_traced``, the fallback when
+    MJX culls pairs or its driver changes) costs a compilation or a cache load per process.
+    ``tests/test_sensors.py`` checks that both agree.
+    """
+    try:
+        from mujoco.mjx._src import collision_driver as cd
+
+        if cd._numeric(m, "max_geom_pairs") > -1 or cd._numeric(m, "max_contact_points") > -1:
+            return contact_slot_geoms_traced(m)
+        by_condim: dict[int, list[np.ndarray]] = {}
+        for key, pairs in cd._geom_groups(m).items():
+            g = np.repeat(np.asarray(pairs, dtype=np.int64)[:, :2], cd._COLLISION_FUNC[key.types].ncon, axis=0)
+            by_condim.setdefault(int(key.condim), []).append(g)
+        return np.concatenate([g for k in sorted(by_condim) for g in by_condim[k]])
+    except (ImportError, AttributeError, KeyError):
+        return contact_slot_geoms_traced(m)
+
+
 def build_index(m: mujoco.MjModel) -> RobotIndex:
     """Resolve every static index the engine and controller use."""
     names = joint_names()
@@ -64,16 +95,10 @@ def build_index(m: mujoco.MjModel) -> RobotIndex:
     jid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names])
     body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)
     site = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)
-    # MJX keeps one contact slot per possible floor-sphere pair, in geom order; read it once.
-    d = mujoco.MjData(m)
-    mx = mjx.put_model(m, impl="jax")
-    dx = mjx.make_data(mx, impl="jax")
-    dx = jax.jit(mjx.forward)(mx, dx.replace(qpos=jnp.asarray(m.key_qpos[0])))
-    geoms = np.asarray(dx._impl.contact.geom)[:, 1]
+    geoms = contact_slot_geoms(m)[:, 1]
     gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in geoms]
     side = np.array([0 if g.startswith("left") else 1 for g in gnames])
     is_toe = np.array(["_toe_" in g for g in gnames])
-    del d
     arm_mass = sum(m.body_mass[body(f"{s}_arm")] for s in SIDES)
     heel = m.site_pos[site("left_heel")]
     leg = -(m.body_pos[body("left_calf")][2] + m.body_pos[body("left_foot")][2] + heel[2])

@@ -36,7 +36,7 @@ def test_parameter_values_do_not_recompile(engine, small_cfg):
     engine.run(p2, 0.3)
     assert engine.compile_count == n
     # jax's own cache agrees: the segment function was traced once for this shape
-    fn = engine.segment_fn(*next(k for k in engine._compiled)[:3])
+    fn = engine.segment_fn(*next(k for k in engine._compiled if k[0] != "init")[:3])
     assert fn._cache_size() <= 1
 
 

@@ -64,3 +64,14 @@ def test_torso_com_velocity(setup):
     mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, idx.torso, v, 0)
     # mjOBJ_BODY velocity is taken at the body's mass centre (xipos), world axes
     np.testing.assert_allclose(np.asarray(s.torso_com_vel), v[3:], atol=1e-3)
+
+
+@pytest.mark.parametrize("planar", [False, True])
+def test_contact_slot_layout_without_tracing_matches_mjx(planar):
+    """The static reading of MJX's contact-slot layout equals what a forward pass produces."""
+    from mjx_walk.sensors import contact_slot_geoms, contact_slot_geoms_traced
+
+    m = robot.build_model(phys=robot.PhysicsParams(planar=planar))
+    static = contact_slot_geoms(m)
+    assert static.shape == (8, 2)  # heel and toe spheres, two a line, two feet
+    np.testing.assert_array_equal(static, contact_slot_geoms_traced(m))

@@ -1,0 +1,199 @@
+"""Compiled executables kept on disk, so that a rerun skips tracing, lowering and compilation.
+
+JAX's persistent compilation cache (``engine.enable_compilation_cache``) skips only XLA's
+compilation: its key is built from the lowered program, so every process still traces and lowers
+the rollout (about 7 s for the walker on the H200, 2-3 s on the 2-core CPU). This module stores the
+*compiled* executable (``jax.experimental.serialize_executable``) under a key that stands for
+everything the program depends on and that is not an input of it:
+
+- the source of every module of this package (any code change is a new key),
+- the versions of jax, jaxlib, mujoco and mujoco-mjx, the backend, its device kind and count,
+  ``XLA_FLAGS`` and the jax options that change lowering,
+- what the caller passes as ``static`` (the engine passes the compiled MjModel's bytes, the
+  ``robot`` and ``sim`` config sections and the segment's shape),
+- the structure, shapes and dtypes of the arguments (the walker batch size among them).
+
+Gains and scenario values are traced inputs, so one stored executable serves every sweep point of
+one batch shape. A file that cannot be read or loaded is ignored and rewritten; files are written
+to a temporary name and renamed, so a run killed mid-write leaves no half file behind.
+
+Only freshly compiled executables are stored: an XLA:CPU executable that JAX's own cache loaded
+serialises without its object code (jaxlib 0.10.2: "Function ... not found" when the reloaded copy
+runs). So a miss here compiles with JAX's persistent cache skipped for that one program (a
+private switch of ``jax._src.compilation_cache``; where it is missing, JAX's cache hit events are
+watched instead and such an executable is used but not stored).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.metadata
+import os
+import pickle
+import re
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import jax.monitoring
+from jax.experimental import serialize_executable
+
+_DIR: str | None = None
+_CODE_HASH: str | None = None
+FORMAT = 1  # bump when the file layout below changes
+
+stats = {"hits": 0, "misses": 0, "errors": 0}  # this process's lookups (for tests and reports)
+_JAX_CACHE_HITS = [0]
+
+# modules that only drive runs or present results: editing them does not change a program
+EDGE_MODULES = ("__main__.py", "cli.py", "sweep_cli.py", "view_cli.py", "sweep.py", "report.py",
+                "viz.py", "bench.py", "configio.py")
+
+
+def _count_jax_cache_hits(event: str, **kwargs) -> None:
+    if event == "/jax/compilation_cache/cache_hits":
+        _JAX_CACHE_HITS[0] += 1
+
+
+jax.monitoring.register_event_listener(_count_jax_cache_hits)
+
+
+@contextlib.contextmanager
+def _jax_cache_skipped():
+    """JAX's persistent compilation cache neither read nor written inside (private switch)."""
+    try:
+        from jax._src import compilation_cache as cc
+
+        lock, saved = cc._cache_initialized_mutex, (cc._cache_checked, cc._cache_used)
+    except (ImportError, AttributeError):
+        yield
+        return
+    with lock:
+        cc._cache_checked, cc._cache_used = True, False
+    try:
+        yield
+    finally:
+        with lock:
+            cc._cache_checked, cc._cache_used = saved
+
+
+def _prepare_runtime() -> None:
+    """Set up what lowering would have set up before a stored program runs.
+
+    jaxlib points its CPU LAPACK kernels (``potrf`` for MJX's Cholesky at small batches) at
+    scipy's LAPACK only when it lowers a linear-algebra op; a process that only loads programs
+    never lowers one, and the loaded program would call a null pointer (segfault).
+    """
+    if jax.default_backend() == "cpu":
+        from jaxlib import lapack
+
+        lapack._lapack.initialize()
+
+
+def set_dir(path: str | None) -> None:
+    """Where executables are kept (``None``: off)."""
+    global _DIR
+    _DIR = path
+    if path:
+        os.makedirs(path, exist_ok=True)
+
+
+def get_dir() -> str | None:
+    """The directory in use, or ``None`` when the executable cache is off."""
+    if os.environ.get("MJX_WALK_EXEC_CACHE", "1") in ("0", "off", "false"):
+        return None
+    return _DIR
+
+
+def code_hash() -> str:
+    """SHA-256 over the source of the ``mjx_walk`` package's modules but ``EDGE_MODULES`` (cached)."""
+    global _CODE_HASH
+    if _CODE_HASH is None:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parent
+        for f in sorted(root.rglob("*.py")):
+            if f.parent == root and f.name in EDGE_MODULES:
+                continue
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+        _CODE_HASH = h.hexdigest()
+    return _CODE_HASH
+
+
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "none"
+
+
+def environment() -> dict[str, Any]:
+    """What, besides the code and the inputs, decides the compiled program."""
+    dev = jax.devices()[0]
+    return {
+        "format": FORMAT,
+        "code": code_hash(),
+        "versions": {d: _version(d) for d in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
+        "backend": jax.default_backend(),
+        "device_kind": dev.device_kind,
+        "device_count": jax.device_count(),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "jax_options": {k: str(getattr(jax.config, k)) for k in (
+            "jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_rank_promotion")},
+    }
+
+
+def key(static: Any, args: tuple) -> str:
+    """Hex key of one program: ``static`` (its repr must be deterministic) + arguments' avals."""
+    leaves, tree = jax.tree.flatten(args)
+    avals = [(tuple(x.shape), str(x.dtype)) for x in leaves]
+    # a treedef prints its static leaves by object address (MJX wraps numpy arrays); their
+    # contents come from the model, which the caller's ``static`` stands for
+    tree_text = re.sub(r" at 0x[0-9a-fA-F]+", "", str(tree))
+    text = repr((environment(), static, tree_text, avals))
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, str]:
+    """``fn.lower(*args).compile()``, or the stored executable of the same key.
+
+    Returns the compiled callable and ``"hit"``, ``"miss"`` (compiled and stored), ``"off"``
+    (no directory), ``"unsupported"`` (this program cannot be serialised) or ``"unstored"`` (JAX's
+    cache supplied it; see the module docstring).
+    """
+    d = get_dir()
+    if d is None:
+        return fn.lower(*args).compile(), "off"
+    k = key(static, args)
+    path = os.path.join(d, k + ".exe")
+    if os.path.exists(path):
+        try:
+            _prepare_runtime()
+            with open(path, "rb") as f:
+                blob, in_tree, out_tree = pickle.load(f)
+            compiled = serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
+            stats["hits"] += 1
+            return compiled, "hit"
+        except Exception:  # unreadable, truncated or from another runtime: recompile, rewrite
+            stats["errors"] += 1
+    hits = _JAX_CACHE_HITS[0]
+    with _jax_cache_skipped():
+        compiled = fn.lower(*args).compile()
+    stats["misses"] += 1
+    if _JAX_CACHE_HITS[0] != hits:  # loaded by JAX's cache after all: not safe to re-serialise
+        return compiled, "unstored"
+    try:
+        payload = pickle.dumps(serialize_executable.serialize(compiled))
+    except (ValueError, NotImplementedError, TypeError, pickle.PicklingError):
+        return compiled, "unsupported"
+    fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(payload)
+        os.replace(tmp, path)
+    except OSError:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return compiled, "miss"

@@ -21,9 +21,9 @@ for st in $stages; do
   if (( $(left) < 30 )); then stamp "skip $st (deadline)"; continue; fi
   stamp "start $st"
   case $st in
-    bench)  # whole walker vs physics vs stock vs mujoco.batch at 4096; cold + warm first step
+    bench)  # whole walker vs physics vs stock vs mujoco.batch at 4096, cold JIT (warm start: stage warm)
       timeout $(tmo 300) python3 -m mjx_walk bench configs/paper.toml --walkers 4096 --steps 200 --repeats 5 \
-        --cpu-peer --json "$OUT/bench4096.json" --append "$OUT/rows.md" > "$OUT/bench4096.log" 2>&1 ;;
+        --cpu-peer --no-warm --json "$OUT/bench4096.json" --append "$OUT/rows.md" > "$OUT/bench4096.log" 2>&1 ;;
     variants)  # solver/engine levers as ratios to base, one process; then XLA's Triton GEMM flag
       timeout $(tmo 330) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
         --repeats 5 --only base,euler_nodamp,ls2,limits_legs,combo,unroll2,dt2ms \
@@ -41,11 +41,12 @@ for st in $stages; do
     scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min), on the 2 ms model
       timeout $(tmo 400) python3 -m mjx_walk run configs/paper_2ms.toml --walkers 4096 --out "$OUT/paper2ms_4096" \
         > "$OUT/paper2ms_4096.log" 2>&1 || stamp "scenario rc=$?" ;;
-    warm)  # the first control tick of two fresh processes, 4096 walkers (the second finds the cache warm)
-      timeout $(tmo 150) python3 -c "from mjx_walk import bench; import json
-t = [bench.warm_start_seconds('configs/paper_2ms.toml', [], 4096) for _ in range(2)]
-print(json.dumps({'first_process_first_step_s': t[0], 'warm_first_step_s': t[1]}))" \
-        > "$OUT/warm.log" 2>&1 ;;
+    warm)  # first control tick of four fresh processes, 4096 walkers: JAX's cache filled, read;
+           # stored executables written (fresh compile), loaded. One JSON line each, as it ends.
+      timeout $(tmo 260) python3 -c "from mjx_walk import bench; import json
+for name, ex in (('first', False), ('jax_cache', False), ('exec_store', True), ('exec_cache', True)):
+    print(json.dumps({name: bench.warm_start_seconds('configs/paper_2ms.toml', [], 4096, exec_cache=ex)}), flush=True)" \
+        > "$OUT/warm.log" 2>&1 || stamp "warm rc=$?" ;;
     precision)  # is TF32 what broke the GPU walk? 1024 walkers x 100 s of the 2 ms scenario, both ways
       for pr in default highest; do
         timeout $(tmo 250) python3 -m mjx_walk run configs/paper_2ms.toml --walkers 1024 --duration 100 \

@@ -43,6 +43,7 @@ from jax.experimental import serialize_executable
 _DIR: str | None = None
 _CODE_HASH: str | None = None
 FORMAT = 1  # bump when the file layout below changes
+MAX_BYTES_DEFAULT = 4 << 30  # the directory is trimmed to this, oldest use first ($MJX_WALK_EXEC_CACHE_MAX_MB)
 
 stats = {"hits": 0, "misses": 0, "errors": 0}  # this process's lookups (for tests and reports)
 _JAX_CACHE_HITS = [0]
@@ -174,6 +175,7 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
             with open(path, "rb") as f:
                 blob, in_tree, out_tree = pickle.load(f)
             compiled = serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
+            os.utime(path)  # its last use, for trimming
             stats["hits"] += 1
             return compiled, "hit"
         except Exception:  # unreadable, truncated or from another runtime: recompile, rewrite
@@ -196,4 +198,28 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
     except OSError:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    trim(d)
     return compiled, "miss"
+
+
+def trim(d: str, max_bytes: int | None = None) -> list[str]:
+    """Delete the least recently used executables until the directory holds ``max_bytes``."""
+    if max_bytes is None:
+        mb = os.environ.get("MJX_WALK_EXEC_CACHE_MAX_MB")
+        max_bytes = int(float(mb) * 2**20) if mb else MAX_BYTES_DEFAULT
+    files = []
+    for name in os.listdir(d):
+        if name.endswith(".exe"):
+            st = os.stat(os.path.join(d, name))
+            files.append((st.st_mtime, st.st_size, name))
+    total, removed = sum(f[1] for f in files), []
+    for _, size, name in sorted(files):
+        if total <= max_bytes:
+            break
+        try:
+            os.unlink(os.path.join(d, name))
+        except OSError:
+            continue
+        total -= size
+        removed.append(name)
+    return removed

@@ -133,3 +133,14 @@ def test_engine_keys_follow_the_model(small_cfg):
     cfg3 = dataclasses.replace(small_cfg, robot=dataclasses.replace(
         small_cfg.robot, armature_leg=small_cfg.robot.armature_leg + 0.01))
     assert engine_mod.Engine(cfg3)._static != e1._static
+
+
+def test_trim_keeps_the_recently_used(exec_dir):
+    for i, t in enumerate((100, 300, 200)):
+        path = os.path.join(exec_dir, f"{i}.exe")
+        with open(path, "wb") as f:
+            f.write(b"x" * 1000)
+        os.utime(path, (t, t))
+    assert aot.trim(exec_dir, max_bytes=2500) == ["0.exe"]  # the oldest use goes first
+    assert aot.trim(exec_dir, max_bytes=1000) == ["2.exe"]
+    assert sorted(os.listdir(exec_dir)) == ["1.exe"]

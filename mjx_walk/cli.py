@@ -108,7 +108,9 @@ def cmd_run(a) -> int:
     print(format_table(res.rows, SUMMARY_COLS))
     n_fell = sum(r["fell"] for r in res.rows)
     print(f"\n{cfg.scenario.walkers - n_fell}/{cfg.scenario.walkers} walkers standing after "
-          f"{cfg.scenario.duration:g} s; compile+first {res.compile_s:.1f} s, total {res.wall_s:.1f} s, "
+          f"{cfg.scenario.duration:g} s; "
+          f"{'load' if eng.exec_cache.get('segment') == 'hit' else 'compile'}+first {res.compile_s:.1f} s, "
+          f"total {res.wall_s:.1f} s, "
           f"{steps / max(res.wall_s - res.compile_s, 1e-9):,.0f} walker-ticks/s")
     out = a.out or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
     os.makedirs(out, exist_ok=True)

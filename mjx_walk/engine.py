@@ -137,7 +137,8 @@ class Engine:
         self.planar = cfg.sim.planar
         self._segment_cache = {}
         self._compiled = {}
-        self.compile_count = 0  # segment compilations so far (one per batch shape)
+        self.compile_count = 0  # segment programs prepared so far (one per batch shape)
+        self.loaded_count = 0  # ... of which loaded whole from the executable cache (mjx_walk.aot)
         self.exec_cache = {}  # program -> "hit" / "miss" / "off" / "unsupported" (mjx_walk.aot)
         buf = np.empty(mujoco.mj_sizeModel(self.mj_model), np.uint8)
         mujoco.mj_saveModel(self.mj_model, None, buf)
@@ -322,6 +323,7 @@ class Engine:
                 fn, (params, ws, t_end), self._static + ckey)
             self._compiled[ckey] = compiled
             self.compile_count += 1
+            self.loaded_count += self.exec_cache["segment"] == "hit"
         compile_s = time.perf_counter() - t0
         out_frames = []
         done = 0

@@ -645,9 +645,10 @@ class SweepResult:
     chunk_size: int
     ran: list[int]  # chunks run now
     skipped: list[int]  # chunks already finished
-    compile_count: int  # compilations of the engine during this call
+    compile_count: int  # programs the engine prepared during this call (compiled or loaded)
     wall_s: float
     manifest: dict
+    loaded_count: int = 0  # ... of which loaded whole from the executable cache
 
 
 def _lock(out: Path):
@@ -821,7 +822,7 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
                 eng = Engine(spec.base)
             elif (eng.cfg.robot != spec.base.robot) or (eng.cfg.sim != spec.base.sim):
                 raise SweepError("the given engine was built for another robot/sim config")
-            compile0 = eng.compile_count
+            compile0, loaded0 = eng.compile_count, eng.loaded_count
         for k in todo:
             ws = walkers[k * batch:(k + 1) * batch]
             params = chunk_params(eng, spec, ws, batch)
@@ -863,4 +864,5 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
         lock.close()
     return SweepResult(out=out, walkers=n, chunks=n_chunks, chunk_size=batch, ran=todo,
                        skipped=skipped, compile_count=(eng.compile_count - compile0) if todo else 0,
+                       loaded_count=(eng.loaded_count - loaded0) if todo else 0,
                        wall_s=time.perf_counter() - t_start, manifest=man)

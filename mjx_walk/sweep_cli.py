@@ -70,7 +70,8 @@ def cmd_sweep(a) -> int:
     rate = sum(v["walkers"] for v in t.values()) * res.manifest["ticks"] / max(
         sum(v["run_s"] for v in t.values()), 1e-9)
     print(f"mjx-walk sweep: {res.walkers} walkers in {res.chunks} chunk(s) of {res.chunk_size}: "
-          f"{len(res.ran)} run, {len(res.skipped)} already done; {res.compile_count} compilation(s); "
+          f"{len(res.ran)} run, {len(res.skipped)} already done; {res.compile_count} compilation(s)"
+          f"{f' ({res.loaded_count} loaded whole)' if res.loaded_count else ''}; "
           f"{res.wall_s:.1f} s; {rate:,.0f} walker-steps/s", file=sys.stderr)
     print(f"rows: {res.out / 'chunks'}  manifest: {res.out / 'manifest.json'}")
     return 0

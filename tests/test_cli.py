@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from mjx_walk import cli, config, configio
@@ -76,6 +77,12 @@ def test_run_writes_metrics(tmp_path):
     assert len(meta["walkers"]) == 3
     assert meta["config"]["scenario"]["walkers"] == 3
     assert {"speed_err_rms", "step_length_mean", "cost_of_transport", "cap_activations"} <= set(meta["walkers"][0])
+    # the rerun loads the stored programs (mjx_walk.aot) and says so; same results
+    r2 = run_cli("run", "configs/default.toml", "--walkers", "3", "--duration", "0.3", "--out", str(tmp_path / "again"))
+    assert r2.returncode == 0, r2.stderr
+    assert "load+first" in r2.stdout, r2.stdout[-400:]
+    meta2 = json.loads((tmp_path / "again" / "metrics.json").read_text())
+    np.testing.assert_equal(meta2["walkers"], meta["walkers"])
 
 
 def test_xla_gpu_defaults_respect_the_users_flags(monkeypatch):

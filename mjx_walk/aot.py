@@ -6,9 +6,11 @@ the rollout (about 7 s for the walker on the H200, 2-3 s on the 2-core CPU). Thi
 *compiled* executable (``jax.experimental.serialize_executable``) under a key that stands for
 everything the program depends on and that is not an input of it:
 
-- the source of every module of this package (any code change is a new key),
-- the versions of jax, jaxlib, mujoco and mujoco-mjx, the backend, its device kind and count,
-  ``XLA_FLAGS`` and the jax options that change lowering,
+- the source of this package's modules but those that only drive or present runs
+  (``EDGE_MODULES``): a change to the others is a new key,
+- the installed versions the sweep manifests record (``sweep.versions``: python, mujoco, MJX,
+  jax, jaxlib, numpy, ...), the backend, its device kind and count, ``XLA_FLAGS`` and the jax
+  options that change lowering,
 - what the caller passes as ``static`` (the engine passes the compiled MjModel's bytes, the
   ``robot`` and ``sim`` config sections and the segment's shape),
 - the structure, shapes and dtypes of the arguments (the walker batch size among them).
@@ -28,7 +30,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import importlib.metadata
 import os
 import pickle
 import re
@@ -39,6 +40,8 @@ from typing import Any, Callable
 import jax
 import jax.monitoring
 from jax.experimental import serialize_executable
+
+from mjx_walk.sweep import versions
 
 _DIR: str | None = None
 _CODE_HASH: str | None = None
@@ -123,20 +126,13 @@ def code_hash() -> str:
     return _CODE_HASH
 
 
-def _version(dist: str) -> str:
-    try:
-        return importlib.metadata.version(dist)
-    except importlib.metadata.PackageNotFoundError:
-        return "none"
-
-
 def environment() -> dict[str, Any]:
     """What, besides the code and the inputs, decides the compiled program."""
     dev = jax.devices()[0]
     return {
         "format": FORMAT,
         "code": code_hash(),
-        "versions": {d: _version(d) for d in ("jax", "jaxlib", "mujoco", "mujoco-mjx")},
+        "versions": versions(),
         "backend": jax.default_backend(),
         "device_kind": dev.device_kind,
         "device_count": jax.device_count(),

@@ -30,6 +30,7 @@ class SimConfig:
     joint_limits: Literal["all", "legs", "none"] = "all"  # limited hinges: all 21, knees+ankles, none
     scan_unroll: int = 1  # lax.scan unroll of the engine's tick loop (speed only, same results)
     eulerdamp: bool = True  # euler only: False skips the implicit-damping factorisation per step
+    self_collision: bool = True  # leg-leg contact pairs (calves, feet); False: feet touch only the floor
     # Precision of float32 matrix products (jax.default_matmul_precision). "default" lets XLA use
     # TF32 (10-bit mantissa) on Ampere/Hopper GPUs, a ~1e-3 relative error in every product of the
     # physics (Jacobians, mass matrix, Newton solve) and the controller; "highest" keeps float32.
@@ -67,7 +68,7 @@ class SimConfig:
                              ls_iterations=self.ls_iterations, integrator=self.integrator,
                              cone=self.cone, contact_solref=tuple(self.contact_solref),
                              planar=self.planar, joint_limits=self.joint_limits,
-                             eulerdamp=self.eulerdamp)
+                             eulerdamp=self.eulerdamp, self_collision=self.self_collision)
 
 
 @dataclass(frozen=True)
@@ -96,7 +97,12 @@ class ScenarioConfig:
     walkers: int = 4
     seed: int = 0
     init_noise: float = 0.0  # std of initial joint-angle noise, rad
-    init_speed: float = 0.4  # forward speed given at t = 0 (the "manual start"), m/s
+    # How the walk begins: "stand" (the paper's: standing still in a staggered stance, both feet
+    # down, until controller.start_time, then the first push of the trailing leg) or "kick" (not
+    # the paper's: single support on the left leg with a forward speed init_speed at t = 0).
+    start: Literal["stand", "kick"] = "stand"
+    start_stance: float = 0.25  # "stand": the left foot this far ahead of the right, m
+    init_speed: float = 0.4  # "kick": forward speed given at t = 0, m/s
     # Lateral speed at t = 0 toward the first stance foot (left, -X): shifts the weight onto it
     # so the first swing starts like a periodic one (ignored in planar mode), m/s.
     init_lateral_speed: float = 0.1
@@ -110,6 +116,8 @@ class ScenarioConfig:
             raise ValueError("walkers must be >= 1")
         if self.init_noise < 0:
             raise ValueError("init_noise must be >= 0")
+        if not 0.0 <= self.start_stance <= 0.6:
+            raise ValueError(f"start_stance must be in [0, 0.6] m, got {self.start_stance}")
         if not self.speed_profile:
             raise ValueError("speed_profile needs at least one (time, speed) knot")
         last = -1.0

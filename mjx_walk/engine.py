@@ -26,7 +26,7 @@ from mjx_walk import aot, metrics, robot, xla_cpu
 from mjx_walk.config import Config
 from mjx_walk.control.controller import ControlOutput, control_step
 from mjx_walk.control.params import ControllerConfig, to_params
-from mjx_walk.control.state import ControllerState, initial_state
+from mjx_walk.control.state import SSP_HEEL, SSP_TOE, STAND, ControllerState, initial_state
 from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
 
 MAX_KNOTS = 16  # speed-profile knots per walker (padded)
@@ -56,7 +56,9 @@ class WalkerParams:
     push_dur: jax.Array  # s
     push_f: jax.Array  # (3,) N, world
     init_noise: jax.Array  # rad
-    init_speed: jax.Array  # m/s
+    start_stand: jax.Array  # 1: standing start (staggered stance, STAND phase), 0: kick start
+    start_stance: jax.Array  # standing start: left foot ahead of the right, m
+    init_speed: jax.Array  # kick start: m/s
     init_lateral_speed: jax.Array  # m/s toward the first stance foot (-X)
     seed: jax.Array  # uint32
 
@@ -87,6 +89,8 @@ class Frame:
     v_step: jax.Array  # last per-step average speed, m/s
     step_length: jax.Array
     f_step: jax.Array  # f(i), N
+    push_cause: jax.Array  # why the last push ended (control.state.PUSH_CAUSES)
+    leg_gap: jax.Array  # smallest leg-leg distance, m (< 0: overlap)
     heel_force: jax.Array  # (2,)
     toe_force: jax.Array  # (2,)
     foot_force: jax.Array  # (2, 3)
@@ -161,6 +165,7 @@ class Engine:
             push_t=f32(sc.push.time), push_dur=f32(sc.push.duration),
             push_f=np.array([sc.push.force_x, sc.push.force_y, 0.0], f32),
             init_noise=f32(sc.init_noise), init_speed=f32(sc.init_speed),
+            start_stand=f32(sc.start == "stand"), start_stance=f32(sc.start_stance),
             init_lateral_speed=f32(sc.init_lateral_speed),
             seed=np.uint32(sc.seed + walker),
         )
@@ -181,32 +186,43 @@ class Engine:
     # ----------------------------------------------------------------- one walker
     def _init_one(self, p: WalkerParams) -> WalkerState:
         m = self.mj_model
+        idx = self.idx
         lay = robot.root_layout(self.planar)
+        stand = p.start_stand > 0.5
         qpos = jnp.asarray(robot.standing_qpos(self.cfg.robot, self.planar), jnp.float32)
-        knee = jnp.asarray(self.idx.joint_qadr[self.idx.knee])
-        hip_p = jnp.asarray(self.idx.joint_qadr[self.idx.hip[:, 2]])
-        ank_p = jnp.asarray(self.idx.joint_qadr[self.idx.ankle_pitch])
+        knee = jnp.asarray(idx.joint_qadr[idx.knee])
+        hip_p = jnp.asarray(idx.joint_qadr[idx.hip[:, 2]])
+        ank_p = jnp.asarray(idx.joint_qadr[idx.ankle_pitch])
         k = p.ctrl.knee_stance
-        qpos = qpos.at[knee].set(k).at[hip_p].set(0.5 * k).at[ank_p].set(0.5 * k)
-        l1, l2 = self.cfg.robot.thigh_length, self.cfg.robot.calf_length
-        drop = (l1 + l2) - jnp.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * jnp.cos(k))
-        qpos = qpos.at[lay["qpos_z"]].add(-drop)
+        l1, l2 = idx.thigh_length, idx.calf_length
+        r = jnp.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * jnp.cos(k))  # hip -> ankle, m
+        delta = jnp.arctan2(l2 * jnp.sin(k), l1 + l2 * jnp.cos(k))  # thigh to hip-ankle line, rad
+        # Leg-line angles: kick start both legs at 0; standing start the left ahead by start_stance.
+        a = jnp.where(stand, jnp.arcsin(jnp.clip(0.5 * p.start_stance / r, -0.9, 0.9)), 0.0)
+        lines = jnp.stack([a, -a])
+        hip_pitch = lines + delta
+        qpos = qpos.at[knee].set(k).at[hip_p].set(hip_pitch).at[ank_p].set(k - hip_pitch)  # soles level
+        qpos = qpos.at[lay["qpos_z"]].add(-((l1 + l2) - r * jnp.cos(a)))
         key = jax.random.PRNGKey(p.seed)
-        noise = jax.random.normal(key, (len(self.idx.joint_qadr),)) * p.init_noise
-        qpos = qpos.at[jnp.asarray(self.idx.joint_qadr)].add(noise)
-        qvel = jnp.zeros(m.nv, jnp.float32).at[lay["qvel_y"]].set(p.init_speed)
+        noise = jax.random.normal(key, (len(idx.joint_qadr),)) * p.init_noise
+        qpos = qpos.at[jnp.asarray(idx.joint_qadr)].add(noise)
+        v0 = jnp.where(stand, 0.0, p.init_speed)
+        qvel = jnp.zeros(m.nv, jnp.float32).at[lay["qvel_y"]].set(v0)
         if not self.planar:
-            qvel = qvel.at[0].set(-p.init_lateral_speed)
+            qvel = qvel.at[0].set(jnp.where(stand, 0.0, -p.init_lateral_speed))
         d = mjx.make_data(self.mx, impl="jax").replace(qpos=qpos, qvel=qvel)
         d = mjx.forward(self.mx, d)
         cst = initial_state(p.ctrl.f_init)
-        s = read_sensors(self.idx, self.mx, d)
+        cst = cst.replace(phase=jnp.where(stand, STAND, cst.phase).astype(jnp.int32))
+        s = read_sensors(idx, self.mx, d)
         other = 1 - cst.stance
+        # The first step is planned for the kick speed, or from standing for the target at t = 0.
+        v_plan = jnp.where(stand, interp_speed(0.0, p.speed_t, p.speed_v), p.init_speed)
         cst = cst.replace(y_step=s.torso_com[1],
-                          swing_p0=s.joint_anchor[jnp.asarray(self.idx.ankle_pitch)[other]],
+                          swing_p0=s.joint_anchor[jnp.asarray(idx.ankle_pitch)[other]],
                           swing_tar0=jnp.arctan2(s.torso_com[1] - s.heel_pos[0][1],
                                                  s.torso_com[2] - s.heel_pos[0][2]),
-                          v_avg=p.init_speed)
+                          v_avg=v_plan)
         return WalkerState(data=d, ctrl=cst, acc=metrics.init_acc(s.torso_com[1]),
                            tick=jnp.asarray(0, jnp.int32))
 
@@ -215,8 +231,7 @@ class Engine:
         t = ws.tick.astype(jnp.float32) * self.ctrl_dt
         s = read_sensors(self.idx, self.mx, d)
         v_t = interp_speed(t, p.speed_t, p.speed_v)
-        out, cst = control_step(p.ctrl, ws.ctrl, s, t, v_t, self.idx, self.ctrl_dt,
-                                self.cfg.robot.thigh_length, self.cfg.robot.calf_length)
+        out, cst = control_step(p.ctrl, ws.ctrl, s, t, v_t, self.idx, self.ctrl_dt)
         alive = ~ws.acc.fell & ~ws.acc.diverged
         ctrl = jnp.where(alive, out.ctrl, 0.0)
         in_push = (t >= p.push_t) & (t < p.push_t + p.push_dur) & (p.push_t >= 0)
@@ -229,12 +244,20 @@ class Engine:
         up = s.torso_R[2, 2]
         fallen = (s.torso_com[2] < 0.55 * self.idx.leg_length + 0.25) | (up < 0.5)
         power = jnp.sum(jnp.maximum(ctrl * s.qd, 0.0))
+        lead = cst.stance
+        ssp = (cst.phase == SSP_HEEL) | (cst.phase == SSP_TOE)
+        f_on = p.ctrl.f_liftoff
         acc = metrics.update_acc(
-            ws.acc, t=t, dt=self.ctrl_dt, new_step=cst.new_step & (t < t_end),
+            ws.acc, t=t, dt=self.ctrl_dt, tick=ws.tick, new_step=cst.new_step & (t < t_end),
             v_step=cst.v_avg, vd_step=cst.vd_step,
             step_len=cst.step_length, capped=cst.cap_active, pushing=out.f_des > 0,
             push_err=out.push_dir_err, push_measured=out.push_loaded, f_lead=out.f_lead, power=power, y=s.torso_com[1],
-            fallen=fallen & (t < t_end), finite=finite, steady_start=p.steady_start)
+            fallen=fallen & (t < t_end), finite=finite, steady_start=p.steady_start,
+            push_end=cst.push_end, push_cause=cst.push_cause, push_time=cst.push_time,
+            f_push=out.f_push_actual, f_cmd=out.f_des, ssp=ssp & (t < t_end),
+            heel_on=s.heel_force[lead] > f_on, toe_on=s.toe_force[lead] > f_on,
+            heel_toe=(ws.ctrl.phase == SSP_HEEL) & (cst.phase == SSP_TOE), leg_gap=s.leg_gap,
+            v=s.torso_com_vel[1])
         ws = WalkerState(data=d, ctrl=cst, acc=acc, tick=ws.tick + 1)
         return ws, (s, out, v_t)
 
@@ -244,7 +267,8 @@ class Engine:
             t=ws.tick.astype(jnp.float32) * self.ctrl_dt, qpos=d.qpos, xpos=d.xpos, xquat=d.xquat,
             phase=ws.ctrl.phase, stance=ws.ctrl.stance, step=ws.ctrl.step, v_target=v_t,
             v_torso=s.torso_com_vel[1], v_step=ws.ctrl.v_avg, step_length=ws.ctrl.step_length,
-            f_step=ws.ctrl.f_push, heel_force=s.heel_force, toe_force=s.toe_force,
+            f_step=ws.ctrl.f_push, push_cause=ws.ctrl.push_cause, leg_gap=s.leg_gap,
+            heel_force=s.heel_force, toe_force=s.toe_force,
             foot_force=s.foot_force, cop=s.cop, torso_com=s.torso_com, out=out)
 
     # ----------------------------------------------------------------- batches

@@ -32,9 +32,26 @@ class MetricAcc:
     unload_max_run: jax.Array  # longest unloaded run, ticks
     unload_run: jax.Array
     energy: jax.Array  # positive mechanical work of the joints, J
+    pushes: jax.Array  # (3,) pushes ended by TAR, by the trailing foot's lift-off, by the timer guard
+    push_time_sum: jax.Array  # summed push durations, s
+    impulse: jax.Array  # integral of the trailing foot's ground reaction while pushing, N s
+    impulse_cmd: jax.Array  # integral of the commanded f(i) while pushing, N s
+    ssp_ticks: jax.Array  # (4,) single-support ticks: heel only, toe only, flat (both), unloaded
+    heel_toe: jax.Array  # heel -> toe sub-phase transitions
+    leg_gap_min: jax.Array  # smallest leg-leg distance seen, m (< 0: the legs overlapped)
+    v_inst_min: jax.Array  # torso forward speed band in the steady window, m/s
+    v_inst_max: jax.Array
+    v_bins: jax.Array  # (MOVAVG_BINS,) ring of 10 ms mean speeds (1 s moving average)
+    v_bin_sum: jax.Array  # running sum of the current 10 ms bin
+    v_avg_min: jax.Array  # 1 s moving-average torso speed band in the steady window, m/s
+    v_avg_max: jax.Array
     y0: jax.Array  # start Y of the torso, m
     y: jax.Array  # current Y, m
     t: jax.Array  # elapsed time, s
+
+
+MOVAVG_BINS = 100  # 1 s moving average of the torso speed, in 10 ms bins
+BIN_S = 0.01
 
 
 def init_acc(y0) -> MetricAcc:
@@ -45,13 +62,31 @@ def init_acc(y0) -> MetricAcc:
                      n_steady=i, err_sum=z, err_sq=z, err_max=z, v_max=z - 1e9, v_min=z + 1e9,
                      len_sum=z, len_sq=z, push_err_sum=z, push_err_max=z, push_ticks=i,
                      cap_count=i, unload_ticks=i, unload_max_run=i, unload_run=i, energy=z,
+                     pushes=jnp.zeros(3, jnp.int32), push_time_sum=z, impulse=z, impulse_cmd=z,
+                     ssp_ticks=jnp.zeros(4, jnp.int32), heel_toe=i, leg_gap_min=z + 1.0,
+                     v_inst_min=z + 1e9, v_inst_max=z - 1e9, v_bins=jnp.zeros(MOVAVG_BINS, jnp.float32),
+                     v_bin_sum=z, v_avg_min=z + 1e9, v_avg_max=z - 1e9,
                      y0=jnp.asarray(y0, jnp.float32), y=jnp.asarray(y0, jnp.float32), t=z)
 
 
-def update_acc(a: MetricAcc, *, t, dt, new_step, v_step, vd_step, step_len, capped, pushing,
-               push_err, push_measured, f_lead, power, y, fallen, finite, steady_start) -> MetricAcc:
-    """Add one control tick (pure)."""
+def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len, capped, pushing,
+               push_err, push_measured, f_lead, power, y, fallen, finite, steady_start,
+               push_end, push_cause, push_time, f_push, f_cmd, ssp, heel_on, toe_on, heel_toe,
+               leg_gap, v) -> MetricAcc:
+    """Add one control tick (pure); ``tick`` counts control ticks from 0 (int)."""
     alive = ~a.fell & ~a.diverged
+    in_window = alive & (t >= steady_start)
+    # 1 s moving average of the torso speed: 10 ms bins in a ring, the window's mean after each bin.
+    per_bin = jnp.maximum(jnp.round(BIN_S / dt).astype(jnp.int32), 1)
+    bin_sum = a.v_bin_sum + v
+    bin_done = (tick + 1) % per_bin == 0
+    slot = ((tick + 1) // per_bin) % MOVAVG_BINS
+    bins = jnp.where(bin_done, a.v_bins.at[slot].set(bin_sum / per_bin), a.v_bins)
+    full = (tick + 1) >= per_bin * MOVAVG_BINS
+    mov = jnp.mean(bins)
+    mov_ok = bin_done & full & in_window
+    ended = alive & push_end
+    ssp_kind = jnp.where(heel_on & ~toe_on, 0, jnp.where(toe_on & ~heel_on, 1, jnp.where(heel_on, 2, 3)))
     fell_now = alive & fallen
     div_now = alive & ~finite
     step = alive & new_step
@@ -81,6 +116,18 @@ def update_acc(a: MetricAcc, *, t, dt, new_step, v_step, vd_step, step_len, capp
         unload_max_run=jnp.maximum(a.unload_max_run, run),
         unload_run=run,
         energy=a.energy + jnp.where(alive, power * dt, 0.0),
+        pushes=a.pushes + jnp.where(ended, jax.nn.one_hot(push_cause - 1, 3, dtype=jnp.int32), 0),
+        push_time_sum=a.push_time_sum + jnp.where(ended, push_time, 0.0),
+        impulse=a.impulse + jnp.where(push_tick, f_push * dt, 0.0),
+        impulse_cmd=a.impulse_cmd + jnp.where(push_tick, f_cmd * dt, 0.0),
+        ssp_ticks=a.ssp_ticks + jnp.where(alive & ssp, jax.nn.one_hot(ssp_kind, 4, dtype=jnp.int32), 0),
+        heel_toe=a.heel_toe + (alive & heel_toe),
+        leg_gap_min=jnp.where(alive, jnp.minimum(a.leg_gap_min, leg_gap), a.leg_gap_min),
+        v_inst_min=jnp.where(in_window, jnp.minimum(a.v_inst_min, v), a.v_inst_min),
+        v_inst_max=jnp.where(in_window, jnp.maximum(a.v_inst_max, v), a.v_inst_max),
+        v_bins=bins, v_bin_sum=jnp.where(bin_done, 0.0, bin_sum),
+        v_avg_min=jnp.where(mov_ok, jnp.minimum(a.v_avg_min, mov), a.v_avg_min),
+        v_avg_max=jnp.where(mov_ok, jnp.maximum(a.v_avg_max, mov), a.v_avg_max),
         y=jnp.where(alive, y, a.y),
         t=jnp.where(alive, t, a.t),
     )
@@ -99,6 +146,10 @@ def summarize(acc, total_mass: float, dt: float) -> list[dict]:
         lstd = float(np.sqrt(max(a.len_sq[i] / ns - lm**2, 0.0))) if ns else float("nan")
         dist = float(a.y[i] - a.y0[i])
         pt = int(a.push_ticks[i])
+        npush = int(a.pushes[i].sum())
+        nssp = int(a.ssp_ticks[i].sum())
+        band = bool(a.v_inst_max[i] > -1e8)
+        mband = bool(a.v_avg_max[i] > -1e8)
         rows.append({
             "walker": i,
             "fell": bool(a.fell[i]),
@@ -121,5 +172,21 @@ def summarize(acc, total_mass: float, dt: float) -> list[dict]:
             "unload_ticks": int(a.unload_ticks[i]),
             "unload_longest_s": float(a.unload_max_run[i] * dt),
             "cost_of_transport": float(a.energy[i] / (total_mass * 9.81 * dist)) if dist > 0.05 else float("nan"),
+            "pushes": npush,
+            "push_end_tar": int(a.pushes[i][0]),
+            "push_end_liftoff": int(a.pushes[i][1]),
+            "push_end_timer": int(a.pushes[i][2]),
+            "push_timer_share": float(a.pushes[i][2] / npush) if npush else float("nan"),
+            "push_time_mean": float(a.push_time_sum[i] / npush) if npush else float("nan"),
+            "push_impulse_ratio": float(a.impulse[i] / a.impulse_cmd[i]) if a.impulse_cmd[i] > 0 else float("nan"),
+            "ssp_heel_share": float(a.ssp_ticks[i][0] / nssp) if nssp else float("nan"),
+            "ssp_toe_share": float(a.ssp_ticks[i][1] / nssp) if nssp else float("nan"),
+            "ssp_flat_share": float(a.ssp_ticks[i][2] / nssp) if nssp else float("nan"),
+            "heel_toe_per_step": float(a.heel_toe[i] / max(int(a.steps[i]), 1)),
+            "leg_gap_min": float(a.leg_gap_min[i]),
+            "speed_inst_min": float(a.v_inst_min[i]) if band else float("nan"),
+            "speed_inst_max": float(a.v_inst_max[i]) if band else float("nan"),
+            "speed_1s_min": float(a.v_avg_min[i]) if mband else float("nan"),
+            "speed_1s_max": float(a.v_avg_max[i]) if mband else float("nan"),
         })
     return rows

@@ -6,9 +6,11 @@ sequence z -> (-y) -> x (eq. 10): every 3-DoF joint (waist, hips, shoulders) is 
 then roll about -y, then pitch about +x. Knees flex positively about -x; ankles pitch about +x
 then roll about -y.
 
-Only the foot contact spheres (two at the heel line, two at the toe line of each foot) collide,
-and only with the floor: floor contype=1/conaffinity=0, spheres contype=0/conaffinity=1,
-everything else 0/0.
+The foot contact spheres (two at the heel line, two at the toe line of each foot) collide with
+the floor: floor contype=1/conaffinity=0, spheres contype=0/conaffinity=1, everything else 0/0.
+With ``PhysicsParams.self_collision`` the legs also collide with each other through explicit,
+frictionless contact pairs (calf-calf, foot-foot, each foot with the other calf; each foot has a
+collision capsule along its inner edge), so a swing foot cannot pass through the stance leg.
 """
 
 from __future__ import annotations
@@ -26,6 +28,10 @@ SIDE_SIGN = {"left": -1.0, "right": 1.0}  # X coordinate sign of each side
 WAIST_JOINTS = ("waist_yaw", "waist_roll", "waist_pitch")
 LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 ARM_JOINTS = ("shoulder_yaw", "shoulder_roll", "shoulder_pitch")
+
+# Leg-leg contact pairs (geom names) when PhysicsParams.self_collision is on.
+SELF_COLLISION_PAIRS = (("left_calf", "right_calf"), ("left_foot_col", "right_foot_col"),
+                        ("left_foot_col", "right_calf"), ("right_foot_col", "left_calf"))
 
 AXIS_YAW = (0.0, 0.0, 1.0)
 AXIS_ROLL = (0.0, -1.0, 0.0)
@@ -133,6 +139,8 @@ class PhysicsParams:
     # Euler only: integrate joint damping implicitly (MuJoCo's default). False sets
     # mjDSBL_EULERDAMP, which skips a second mass-matrix factorisation per step.
     eulerdamp: bool = True
+    # Leg-leg contact pairs (calves and feet of opposite legs, frictionless, condim 1).
+    self_collision: bool = True
 
 
 # Fraction of torso mass that sits in the head sphere (the rest is the torso box).
@@ -257,6 +265,15 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
                               friction=[p.friction, 0.005, 0.0001], solref=list(phys.contact_solref))
             foot.add_site(name=f"{side}_{line}", pos=[0, y, -h], size=[0.005, 0, 0])
         foot.add_site(name=f"{side}_sole", pos=[0, (y_heel + y_toe) / 2, -h], size=[0.005, 0, 0])
+        if phys.self_collision:  # inner-edge capsule for leg-leg contact (massless, invisible)
+            rc = 0.4 * h
+            xin = -sx * (p.foot_width / 2 - rc)
+            foot.add_geom(name=f"{side}_foot_col", type=CAP, size=[rc, 0, 0], mass=0.0,
+                          fromto=[xin, y_heel + rc, -0.6 * h, xin, y_toe - rc, -0.6 * h],
+                          contype=0, conaffinity=0, group=3, rgba=[0.9, 0.4, 0.2, 0.0])
+    if phys.self_collision:
+        for g1, g2 in SELF_COLLISION_PAIRS:
+            spec.add_pair(name=f"{g1}--{g2}", geomname1=g1, geomname2=g2, condim=1)
 
     limits = {
         "waist": p.torque_waist, "hip": p.torque_hip, "knee": p.torque_knee,

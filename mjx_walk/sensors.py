@@ -35,14 +35,21 @@ class RobotIndex:
     heel_site: np.ndarray  # (2,)
     toe_site: np.ndarray  # (2,)
     sole_site: np.ndarray  # (2,)
-    contact_side: np.ndarray  # (ncon,) 0 left, 1 right
-    contact_is_toe: np.ndarray  # (ncon,) bool
-    ncon: int
+    floor_slots: np.ndarray  # (nfloor,) MJX contact slots of a foot sphere on the floor
+    contact_side: np.ndarray  # (nfloor,) 0 left, 1 right
+    contact_is_toe: np.ndarray  # (nfloor,) bool
+    leg_slots: np.ndarray  # (nleg,) contact slots of the leg-leg pairs (empty without self-collision)
+    ncon: int  # floor slots
+    foot_half_width: float  # half the sole width (lateral COP range), m
+    nu: int  # actuators (= actuated joints)
     total_mass: float
-    torso_mass: float  # torso body (head included), kg
     upper_mass: float  # torso + arms, kg
     pelvis_mass: float
     leg_length: float  # hip joint to sole, straight, m
+    thigh_length: float  # hip to knee, m
+    calf_length: float  # knee to ankle, m
+    ankle_height: float  # ankle axis above the sole, m
+    heel_to_ankle: float  # ankle axis ahead of the heel line, m
     # Joint slots (positions in the 21-vector) by role.
     waist: np.ndarray  # (3,) yaw, roll, pitch
     hip: np.ndarray  # (2, 3) per side: yaw, roll, pitch
@@ -51,10 +58,6 @@ class RobotIndex:
     ankle_roll: np.ndarray  # (2,)
     shoulder: np.ndarray  # (2, 3)
     ctrl_limit: np.ndarray  # (21,) torque limits, N m
-
-    def jname(self, i: int) -> str:
-        """Name of joint slot i."""
-        return joint_names()[i]
 
 
 def contact_slot_geoms_traced(m: mujoco.MjModel) -> np.ndarray:
@@ -95,10 +98,15 @@ def build_index(m: mujoco.MjModel) -> RobotIndex:
     jid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names])
     body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)
     site = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)
-    geoms = contact_slot_geoms(m)[:, 1]
-    gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in geoms]
+    pairs = contact_slot_geoms(m)
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    floor_slots = np.flatnonzero(pairs[:, 0] == floor)
+    leg_slots = np.flatnonzero(pairs[:, 0] != floor)
+    gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in pairs[floor_slots, 1]]
     side = np.array([0 if g.startswith("left") else 1 for g in gnames])
     is_toe = np.array(["_toe_" in g for g in gnames])
+    sphere = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "left_heel_in")
+    half_width = float(abs(m.geom_pos[sphere][0]) + m.geom_size[sphere][0])
     arm_mass = sum(m.body_mass[body(f"{s}_arm")] for s in SIDES)
     heel = m.site_pos[site("left_heel")]
     leg = -(m.body_pos[body("left_calf")][2] + m.body_pos[body("left_foot")][2] + heel[2])
@@ -110,10 +118,14 @@ def build_index(m: mujoco.MjModel) -> RobotIndex:
         heel_site=np.array([site(f"{s}_heel") for s in SIDES]),
         toe_site=np.array([site(f"{s}_toe") for s in SIDES]),
         sole_site=np.array([site(f"{s}_sole") for s in SIDES]),
-        contact_side=side, contact_is_toe=is_toe, ncon=len(side),
-        total_mass=float(m.body_mass.sum()), torso_mass=float(m.body_mass[body("torso")]),
+        floor_slots=floor_slots, contact_side=side, contact_is_toe=is_toe, leg_slots=leg_slots,
+        ncon=len(side), foot_half_width=half_width, nu=int(m.nu),
+        total_mass=float(m.body_mass.sum()),
         upper_mass=float(m.body_mass[body("torso")] + arm_mass),
         pelvis_mass=float(m.body_mass[body("pelvis")]), leg_length=float(leg),
+        thigh_length=float(-m.body_pos[body("left_calf")][2]),
+        calf_length=float(-m.body_pos[body("left_foot")][2]),
+        ankle_height=float(-heel[2]), heel_to_ankle=float(-heel[1]),
         waist=np.array([slot[n] for n in ("waist_yaw", "waist_roll", "waist_pitch")]),
         hip=np.array([[slot[f"{s}_hip_{a}"] for a in ("yaw", "roll", "pitch")] for s in SIDES]),
         knee=np.array([slot[f"{s}_knee"] for s in SIDES]),
@@ -151,16 +163,17 @@ class Sensors:
     cop: jax.Array  # (2, 3) centre of pressure of each foot, m
     joint_axis: jax.Array  # (21, 3) joint axes, world
     joint_anchor: jax.Array  # (21, 3) joint anchors, world, m
+    leg_gap: jax.Array  # smallest distance between the legs' collision geoms, m (< 0: overlap; 1 without pairs)
 
 
-def contact_forces_world(m: mjx.Model, d: mjx.Data, ncon: int) -> tuple[jax.Array, jax.Array]:
-    """Force (on the foot, world, N) and position of every contact slot."""
+def contact_forces_world(m: mjx.Model, d: mjx.Data, slots) -> tuple[jax.Array, jax.Array]:
+    """Force (on the foot, world, N) and position of the given contact slots."""
     from mujoco.mjx._src import support
 
-    f = jnp.stack([support.contact_force(m, d, i, to_world_frame=True)[:3] for i in range(ncon)])
+    f = jnp.stack([support.contact_force(m, d, int(i), to_world_frame=True)[:3] for i in slots])
     # The contact frame's normal points from geom1 (floor) to geom2 (foot sphere): the force on
     # geom2 is +f. Slots that are not active have zero force already.
-    return f, d._impl.contact.pos
+    return f, d._impl.contact.pos[jnp.asarray(slots)]
 
 
 def read_sensors(idx: RobotIndex, m: mjx.Model, d: mjx.Data) -> Sensors:
@@ -174,7 +187,7 @@ def read_sensors(idx: RobotIndex, m: mjx.Model, d: mjx.Data) -> Sensors:
         return cv[3:] - jnp.cross(p - root_com, cv[:3])
 
     torso_com = d.xipos[idx.torso]
-    f, pos = contact_forces_world(m, d, idx.ncon)
+    f, pos = contact_forces_world(m, d, idx.floor_slots)
     fz = jnp.maximum(f[:, 2], 0.0)
     side = jnp.asarray(idx.contact_side)
     toe = jnp.asarray(idx.contact_is_toe)
@@ -201,4 +214,6 @@ def read_sensors(idx: RobotIndex, m: mjx.Model, d: mjx.Data) -> Sensors:
         foot_R=d.xmat[idx.foot],
         heel_force=heel_force, toe_force=toe_force, foot_force=foot_force, cop=cop,
         joint_axis=d.xaxis[idx.joint_id], joint_anchor=d.xanchor[idx.joint_id],
+        leg_gap=(jnp.min(d._impl.contact.dist[jnp.asarray(idx.leg_slots)]) if len(idx.leg_slots)
+                 else jnp.ones(())),
     )

@@ -75,7 +75,7 @@ def test_foot_geometry(model):
         assert np.allclose(p[:, 2] - r, 0.0, atol=1e-9)  # all four touch the floor when standing
 
 
-def test_only_foot_floor_pairs_collide(model):
+def test_feet_collide_with_the_floor_only_by_contype(model):
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     pairs = []
     for a in range(model.ngeom):
@@ -90,6 +90,30 @@ def test_only_foot_floor_pairs_collide(model):
         assert floor in (a, b)
         name = model.geom(other).name
         assert ("_heel_" in name or "_toe_" in name)
+
+
+def test_legs_collide_with_each_other_through_explicit_pairs(model):
+    """Self-collision: 4 frictionless pairs; crossing the right leg into the left gives a contact."""
+    names = {frozenset((model.geom(int(model.pair_geom1[i])).name, model.geom(int(model.pair_geom2[i])).name))
+             for i in range(model.npair)}
+    assert names == {frozenset(p) for p in robot.SELF_COLLISION_PAIRS}
+    assert np.all(model.pair_dim == 1)
+    off = robot.build_model(RobotParams(), robot.PhysicsParams(self_collision=False))
+    assert off.npair == 0
+
+    def leg_contacts(m, roll):
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        d.qpos[2] += 0.2  # in the air: only leg-leg contacts can appear
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "right_hip_roll")
+        d.qpos[m.jnt_qposadr[j]] = roll  # a negative roll swings the right leg toward -X (the left leg)
+        mujoco.mj_forward(m, d)
+        return [c for c in d.contact[:d.ncon]]
+
+    assert leg_contacts(model, 0.0) == []
+    hits = leg_contacts(model, -0.2)
+    assert hits and all(c.dist < 0 for c in hits)
+    assert leg_contacts(off, -0.2) == []
 
 
 def test_params_change_model():

@@ -1,23 +1,29 @@
-"""The whole controller: one pure function (params, state, sensors) -> (outputs, state)."""
+"""The whole controller: one pure function (params, state, sensors) -> (outputs, state).
+
+``control_step`` advances the phase machine, derives the quantities every law shares (a
+:class:`Tick`), then adds up the per-limb laws, each ``law(p, s, k, idx, tau) -> (tau, k)``:
+torso (waist, eq. 14-17), trailing leg (push, eq. 6-9 and 18), swing leg, pelvis (stance hip,
+eq. 19-22), stance leg (knee, two-point-foot ankle, lateral COP) and arms.
+"""
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from mjx_walk.tree import pytree
 
 from mjx_walk.control import posture, push, swing
-from mjx_walk.control.frames import euler_zmyx_matrix, euler_zmyx_angles
+from mjx_walk.control.frames import euler_zmyx_angles, euler_zmyx_matrix
 from mjx_walk.control.phases import update_phase
-from mjx_walk.control.state import DSP, LIP, ControllerState
+from mjx_walk.control.state import DSP, LIP, SSP_TOE, STAND, ControllerState
 from mjx_walk.sensors import RobotIndex, Sensors
+from mjx_walk.tree import pytree
 
 
 @pytree
 class ControlOutput:
     """Joint torques and the signals that metrics and viewers read (SI units)."""
 
-    ctrl: jax.Array  # (21,) joint torques, N m
+    ctrl: jax.Array  # (nu,) joint torques, N m
     tar: jax.Array  # TAR over the stance (leading) heel, rad
     f_des: jax.Array  # commanded push magnitude now (0 when not pushing), N
     f_push_actual: jax.Array  # trailing foot's ground-reaction magnitude while pushing, N
@@ -30,150 +36,234 @@ class ControlOutput:
     swing_s: jax.Array  # swing phase in [0, 1]
 
 
+@pytree
+class Tick:
+    """What the per-limb laws of one tick share, derived once after the phase update."""
+
+    lead: jax.Array  # int32, stance (leading) leg
+    other: jax.Array  # int32, swing or trailing leg
+    phase: jax.Array  # int32
+    trailing: jax.Array  # bool, the other leg keeps its push chain (LIP, push, standing)
+    pushing: jax.Array  # bool
+    standing: jax.Array  # bool, STAND phase or the standing test
+    tar: jax.Array  # TAR over the leading heel, rad
+    length: jax.Array  # step length from the speed law, m
+    tar_land: jax.Array  # TAR at which the swing lands, rad
+    s_swing: jax.Array  # swing phase in [0, 1] (0 in double support)
+    f_lead: jax.Array  # leading-foot normal force, N
+    f_des: jax.Array  # push magnitude commanded now, N
+    direction: jax.Array  # (3,) P -> O unit vector, eq. (6)
+    side_sign: jax.Array  # X sign of the swing leg's side
+    pelvis_euler: jax.Array  # (3,) yaw, roll, pitch of the pelvis, eq. (10) angles, rad
+    r_tor_d: jax.Array  # (3, 3) desired torso orientation
+    in_double: jax.Array  # bool, LIP, DSP or standing
+    v_target: jax.Array  # target speed now, m/s
+    swing_p0: jax.Array  # (3,) swing ankle position at lift-off, m
+    tau_sw_pcs: jax.Array  # (3,) eq. (16) torque on the torso (set by the torso law), N m
+
+
 def _pd(kp, kd, q_d, q, qd):
     return kp * (q_d - q) - kd * qd
 
 
-def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotIndex, dt, l_thigh, l_calf):
-    """One control tick of the paper's controller (pure)."""
-    lead = st.stance
-    other = 1 - lead
-    tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
+def leg_line_pitch(hip, ankle):
+    """Sagittal angle of the hip -> ankle line from the downward vertical, about +X, rad (> 0: ankle ahead)."""
+    d = ankle - hip
+    return jnp.arctan2(d[1], -d[2])
 
-    # Swing phase from TAR (for the touchdown test and the swing targets).
-    length = swing.step_length(st.v_avg, p.step_length0, p.step_length_gain)
-    h_tor = s.torso_com[2] - s.heel_pos[lead][2]
-    tar_land = swing.landing_tar(length, h_tor)
-    s_swing = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)
 
-    st = update_phase(p, st, s, t, v_target, tar_lead, s_swing, idx, dt)
-    lead = st.stance
-    other = 1 - lead
-    in_dsp = (st.phase == DSP) | (st.phase == LIP)
-    pushing = (st.phase == DSP) & st.pushing
-    tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
-    s_swing = jnp.where(in_dsp, 0.0, swing.swing_progress(tar_lead, st.swing_tar0, tar_land,
-                                                                          p.swing_min_sweep))
+def torso_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
+    """Torso at the waist: PD + virtual force field, eq. (14)-(17)."""
+    waist = jnp.asarray(idx.waist)
+    tau_sw_pcs = posture.waist_torque_pcs(s.torso_R, k.r_tor_d, s.torso_omega, p.kp_torso, p.kd_torso,
+                                          p.k_vf, idx.upper_mass, s.upper_com, s.waist_pos)
+    tau = tau.at[waist].add(posture.waist_joint_torques(s.joint_axis[waist], tau_sw_pcs))
+    return tau, k.replace(tau_sw_pcs=tau_sw_pcs)
 
-    q, qd = s.q, s.qd
-    ax, an = s.joint_axis, s.joint_anchor
+
+def trailing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
+    """Trailing-leg push, eq. (7)-(9) and (18): tau = -J_p^T f on ankle pitch, hip and waist; knee held, ankle roll passive."""
+    o = k.other
     hip = jnp.asarray(idx.hip)
     waist = jnp.asarray(idx.waist)
-    tau = jnp.zeros(21)
-
-    # --- Torso at the waist, eq. (14)-(17).
-    r_tor_d = euler_zmyx_matrix(0.0, 0.0, -p.torso_pitch)
-    tau_sw_pcs = posture.waist_torque_pcs(s.torso_R, r_tor_d, s.torso_omega, p.kp_torso, p.kd_torso,
-                                          p.k_vf, idx.upper_mass, s.upper_com, s.waist_pos)
-    tau_waist = posture.waist_joint_torques(ax[waist], tau_sw_pcs)
-
-    # --- Trailing-leg push, eq. (6)-(9) (ankle pitch, hip yaw/roll/pitch, waist yaw/roll/pitch).
-    cop = s.cop[other]
-    direction = push.push_direction(cop, s.torso_com)
-    chain = jnp.concatenate([jnp.asarray(idx.ankle_pitch)[other][None], hip[other], waist])
+    ap = jnp.asarray(idx.ankle_pitch)[o]
+    chain = jnp.concatenate([ap[None], hip[o], waist])
     signs = jnp.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0])  # the torso is the waist's child
-    jac = push.push_jacobian(cop, ax[chain], an[chain], signs)
-    # Keep the leading leg loaded (the intent of eq. 5): no push while the leading foot is off.
-    f_lead = s.heel_force[lead] + s.toe_force[lead]  # leading-foot normal force, N
-    lead_ok = (p.push_lead_force <= 0.0) | (f_lead > p.push_lead_force)
-    f_des = jnp.where(pushing & lead_ok, st.f_push, 0.0)
-    tau_push = push.push_torques(jac, f_des * direction)
-    tau_waist = tau_waist + tau_push[4:] * pushing
+    jac = push.push_jacobian(s.cop[o], s.joint_axis[chain], s.joint_anchor[chain], signs)
+    tau_push = push.push_torques(jac, k.f_des * k.direction)
+    knee = jnp.asarray(idx.knee)[o]
+    on = k.trailing
+    tau = tau.at[hip[o]].add(jnp.where(on, tau_push[1:4], 0.0))
+    tau = tau.at[knee].add(jnp.where(on, _pd(p.kp_knee, p.kd_knee, p.knee_stance, s.q[knee], s.qd[knee]), 0.0))
+    tau = tau.at[ap].add(jnp.where(on, tau_push[0], 0.0))
+    tau = tau.at[waist].add(jnp.where(k.pushing, tau_push[4:], 0.0))  # eq. (9) part of eq. (18)
+    return tau, k
 
-    # --- Swing leg (SSP) or lifting trailing leg (DSP after the push).
+
+def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
+    """Swing leg along TAR to its landing point (ours: docs/controller.md); the sole lands perpendicular to the leg (heel first)."""
+    lead, o = k.lead, k.other
+    hip = jnp.asarray(idx.hip)
+    ap = jnp.asarray(idx.ankle_pitch)
+    yaw_pel, roll_pel, pitch_pel = k.pelvis_euler[0], k.pelvis_euler[1], k.pelvis_euler[2]
     v_meas = s.torso_com_vel[1]
-    side_sign = jnp.where(other == 0, -1.0, 1.0)
-    yaw_pel, roll_pel, pitch_pel = euler_zmyx_angles(s.pelvis_R)  # pelvis, read once per tick
-    x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, length, v_meas, v_target,
-                                         side_sign, roll_pel, p, s.sole_pos[lead][0])
+    x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, k.length, v_meas, k.v_target,
+                                         k.side_sign, roll_pel, p, s.sole_pos[lead][0],
+                                         s.heel_pos[lead][1] + idx.heel_to_ankle)
     ground = s.sole_pos[lead][2]
-    target = swing.swing_target(s_swing, st.swing_p0, x_land, y_land, ground,
-                                idx.leg_length - l_thigh - l_calf, p.swing_height, p.swing_xy_end)
-    lift = s.joint_anchor[jnp.asarray(idx.ankle_pitch)[other]] + jnp.array([0.0, 0.0, p.swing_height])
-    target = jnp.where(in_dsp, lift, target)
-    d = s.pelvis_R.T @ (target - s.hip_pos[other])
-    roll_d, pitch_d, knee_d = swing.leg_ik(d, l_thigh, l_calf)
-    # Foot kept level: ankle pitch/roll cancel the chain above them.
-    ank_pitch_d = -(pitch_pel + pitch_d - knee_d)
+    target = swing.swing_target(k.s_swing, k.swing_p0, x_land, y_land, ground, idx.ankle_height,
+                                p.swing_height, p.swing_xy_end)
+    # After the push (DSP) the trailing leg lifts straight up first.
+    lift = s.joint_anchor[ap[o]] + jnp.array([0.0, 0.0, p.swing_height])
+    target = jnp.where(k.in_double, lift, target)
+    d = s.pelvis_R.T @ (target - s.hip_pos[o])
+    roll_d, pitch_d, knee_d = swing.leg_ik(d, idx.thigh_length, idx.calf_length)
+    # Sole pitch target: perpendicular to the hip -> ankle line (toe up at heel strike), or level
+    # with the flat_foot switch; the ankle cancels the chain above it.
+    foot_pitch_d = jnp.where(p.flat_foot > 0.5, 0.0,
+                             leg_line_pitch(s.hip_pos[o], target) + p.heel_strike_pitch * k.s_swing)
+    ank_pitch_d = foot_pitch_d - (pitch_pel + pitch_d - knee_d)
     ank_roll_d = -(roll_pel + roll_d)
-    sw_idx = jnp.stack([hip[other, 0], hip[other, 1], hip[other, 2],
-                        jnp.asarray(idx.knee)[other], jnp.asarray(idx.ankle_pitch)[other],
-                        jnp.asarray(idx.ankle_roll)[other]])
+    sw_idx = jnp.stack([hip[o, 0], hip[o, 1], hip[o, 2], jnp.asarray(idx.knee)[o], ap[o],
+                        jnp.asarray(idx.ankle_roll)[o]])
     sw_q_d = jnp.stack([-p.k_yaw_swing * yaw_pel, roll_d, pitch_d, knee_d, ank_pitch_d, ank_roll_d])
     kp_sw = p.kp_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])
     kd_sw = p.kd_swing * jnp.array([1.0, 1.0, 1.0, 1.0, 0.2, 0.2])
-    tau_swing = _pd(kp_sw, kd_sw, sw_q_d, q[sw_idx], qd[sw_idx])
+    tau_sw = _pd(kp_sw, kd_sw, sw_q_d, s.q[sw_idx], s.qd[sw_idx])
+    return tau.at[sw_idx].add(jnp.where(k.trailing, 0.0, tau_sw)), k
 
-    # Trailing leg while pushing: chain torques, knee held, ankle roll passive.
-    knee_o = jnp.asarray(idx.knee)[other]
-    tau_trail = jnp.stack([tau_push[1], tau_push[2], tau_push[3],
-                           _pd(p.kp_knee, p.kd_knee, p.knee_stance, q[knee_o], qd[knee_o]),
-                           tau_push[0], 0.0])
-    # In LIP and while pushing the trailing leg keeps its chain (zero force in LIP); it lifts after.
-    trailing = (st.phase == LIP) | pushing | (p.stand_only > 0.5)
-    tau_other = jnp.where(trailing, tau_trail, tau_swing)
-    tau = tau.at[sw_idx].set(tau_other)
-    other_hip_pcs = ax[hip[other]].T @ tau_other[:3]  # torque the other hip puts on its thigh
 
-    # --- Pelvis at the stance (leading) hip, eq. (19)-(22), compensating waist and other hip.
+def pelvis_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
+    """Pelvis at the stance hip, eq. (19)-(22): tracking + gravity (20) + the waist's eq. (16) torque (21).
+
+    With the ``comp_full_waist`` switch (not the paper's) the hip also compensates the push part of
+    the waist torque (eq. 9) and the other hip's torque.
+    """
+    hip = jnp.asarray(idx.hip)
+    waist = jnp.asarray(idx.waist)
+    ax = s.joint_axis
     tau_tr = posture.tracking_torque(s.pelvis_R, jnp.eye(3), s.pelvis_omega, p.kp_pelvis, p.kd_pelvis)
     tau_gr = posture.pelvis_gravity_torque(idx.upper_mass, s.upper_com, idx.pelvis_mass,
-                                           s.pelvis_com, s.hip_pos[lead])
-    waist_pcs = ax[waist].T @ tau_waist  # torque the waist joints put on the torso
-    tau_pel = posture.hip_torque_pcs(tau_tr, tau_gr, waist_pcs) + other_hip_pcs
-    tau_hip = posture.hip_joint_torques(ax[hip[lead]], tau_pel)
-    tau = tau.at[hip[lead]].set(tau_hip)
-    tau = tau.at[waist].set(tau_waist)
+                                           s.pelvis_com, s.hip_pos[k.lead])
+    full = ax[waist].T @ tau[waist] + ax[hip[k.other]].T @ tau[hip[k.other]]
+    comp = jnp.where(p.comp_full_waist > 0.5, full, k.tau_sw_pcs)
+    tau_pel = posture.hip_torque_pcs(tau_tr, tau_gr, comp)
+    return tau.at[hip[k.lead]].add(posture.hip_joint_torques(ax[hip[k.lead]], tau_pel)), k
 
-    # --- Stance knee held; stance ankle: pitch near passive, roll regulates the COP.
-    knee_l = jnp.asarray(idx.knee)[lead]
-    tau = tau.at[knee_l].set(_pd(p.kp_knee, p.kd_knee, p.knee_stance, q[knee_l], qd[knee_l]))
+
+def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
+    """Stance leg: knee held; ankle pitch as a two-point foot (heel, then toe) or flat; ankle roll moves the COP."""
+    lead = k.lead
+    knee = jnp.asarray(idx.knee)[lead]
+    tau = tau.at[knee].add(_pd(p.kp_knee, p.kd_knee, p.knee_stance, s.q[knee], s.qd[knee]))
+    ap = jnp.asarray(idx.ankle_pitch)
     _, _, pitch_foot = euler_zmyx_angles(s.foot_R[lead])
-    ap = jnp.asarray(idx.ankle_pitch)[lead]
-    tau = tau.at[ap].set(-p.kp_ankle * pitch_foot - p.kd_ankle * qd[ap])
-    # Standing test only: both ankle pitches hold the COM over the middle of the feet (an ankle
-    # torque -tau rotates the leg about +x, i.e. moves the COM to -Y).
-    stand = p.stand_only > 0.5
+    tau_ap = jnp.where(p.flat_foot > 0.5,
+                       -p.kp_ankle * pitch_foot - p.kd_ankle * s.qd[ap[lead]],
+                       two_point_foot_torque(p, s, lead, k.phase == SSP_TOE, idx))
+    # Standing (STAND phase, standing test): both ankle pitches hold the soles flat (the legs and
+    # the floor make a rigid triangle), or with flat_foot the COM over the middle of the feet (an
+    # ankle torque -tau rotates the leg about +x, i.e. moves the COM to -Y) ...
     tau_stand = -p.kp_stand * (s.com[1] - 0.5 * (s.sole_pos[0][1] + s.sole_pos[1][1])) \
         - p.kd_stand * s.torso_com_vel[1]
-    apb = jnp.asarray(idx.ankle_pitch)
-    tau = jnp.where(stand, tau.at[apb].set(tau[apb] + 0.5 * tau_stand), tau)
+    pitch_feet = euler_zmyx_angles(s.foot_R)[2]
+    tau_flat = -p.kp_rocker * pitch_feet - p.kd_rocker * s.qd[ap]
+    tau_stand_p = jnp.where(p.flat_foot > 0.5, 0.5 * tau_stand, tau_flat)
+    tau = jnp.where(k.standing, tau.at[ap].set(tau_stand_p), tau.at[ap[lead]].add(tau_ap))
     # ... and both ankle rolls hold it laterally (an ankle-roll torque -tau pushes the leg to -X).
     tau_stand_x = -p.kp_stand * (s.com[0] - 0.5 * (s.sole_pos[0][0] + s.sole_pos[1][0])) \
         - p.kd_stand * s.torso_com_vel[0]
-    arb = jnp.asarray(idx.ankle_roll)
+    ar = jnp.asarray(idx.ankle_roll)
     _, roll_tor, _ = euler_zmyx_angles(s.torso_R)
     roll_rate = -s.torso_omega[1]
-    ar = jnp.asarray(idx.ankle_roll)[lead]
-    tau_cp = swing.cop_lateral_torque(s.com[0], s.torso_com_vel[0], s.com[2] - ground,
-                                      s.sole_pos[lead][0], side_sign, f_lead, 0.04,
+    hw = idx.foot_half_width
+    tau_cp = swing.cop_lateral_torque(s.com[0], s.torso_com_vel[0], s.com[2] - s.sole_pos[lead][2],
+                                      s.sole_pos[lead][0], k.side_sign, k.f_lead, hw,
                                       p.k_cop_cp, p.cop_cp_offset)
-    tau_ar = swing.cop_roll_torque(roll_tor, roll_rate, f_lead, 0.04, p.k_cop_roll, p.kd_cop_roll)
-    lim_ar = 0.8 * jnp.maximum(f_lead, 0.0) * 0.04
-    tau = tau.at[ar].set(jnp.clip(tau_ar + tau_cp, -lim_ar, lim_ar))
-    tau = jnp.where(stand, tau.at[arb].set(0.5 * tau_stand_x), tau)
+    tau_ar = swing.cop_roll_torque(roll_tor, roll_rate, k.f_lead, hw, p.k_cop_roll, p.kd_cop_roll)
+    lim_ar = 0.8 * jnp.maximum(k.f_lead, 0.0) * hw
+    tau = jnp.where(k.standing, tau.at[ar].set(0.5 * tau_stand_x),
+                    tau.at[ar[lead]].add(jnp.clip(tau_ar + tau_cp, -lim_ar, lim_ar)))
+    return tau, k
 
-    # --- Arms swing opposite to the legs.
-    sh = jnp.asarray(idx.shoulder)
-    hp = q[hip[:, 2]]
+
+def two_point_foot_torque(p, s: Sensors, side, on_toe, idx: RobotIndex):
+    """Stance ankle pitch of the two-point foot (III-A), N m.
+
+    The sole is held perpendicular to the hip -> ankle line, so the foot rolls with the leg: toe
+    up on the heel while the ankle is ahead of the hip, heel up on the toe after. A feed-forward
+    ``k_pivot_ff`` x the moment of the foot's ground reaction about the ankle, taken at the
+    sub-phase's contact point (heel in SSP_HEEL/LIP/DSP, toe in SSP_TOE), keeps the load on that
+    one point.
+    """
+    ap = jnp.asarray(idx.ankle_pitch)[side]
+    _, _, pitch_foot = euler_zmyx_angles(s.foot_R[side])
+    anchor = s.joint_anchor[ap]
+    target = leg_line_pitch(s.hip_pos[side], anchor)
+    pivot = jnp.where(on_toe, s.toe_pos[side], s.heel_pos[side])
+    moment = jnp.dot(s.joint_axis[ap], jnp.cross(pivot - anchor, s.foot_force[side]))
+    return p.kp_rocker * (target - pitch_foot) - p.kd_rocker * s.qd[ap] - p.k_pivot_ff * moment
+
+
+def arm_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
+    """Arms swing opposite to the legs: shoulder pitch follows -arm_swing x the same-side hip pitch."""
+    sh = jnp.asarray(idx.shoulder).reshape(-1)
+    hp = s.q[jnp.asarray(idx.hip)[:, 2]]
     arm_d = jnp.stack([jnp.stack([0.0, 0.1, -p.arm_swing * hp[0]]),
-                       jnp.stack([0.0, -0.1, -p.arm_swing * hp[1]])])
-    tau = tau.at[sh.reshape(-1)].set(_pd(p.kp_arm, p.kd_arm, arm_d.reshape(-1), q[sh.reshape(-1)],
-                                         qd[sh.reshape(-1)]))
+                       jnp.stack([0.0, -0.1, -p.arm_swing * hp[1]])]).reshape(-1)
+    return tau.at[sh].add(_pd(p.kp_arm, p.kd_arm, arm_d, s.q[sh], s.qd[sh])), k
 
+
+LIMB_LAWS = (torso_law, trailing_leg_law, swing_leg_law, pelvis_law, stance_leg_law, arm_law)
+
+
+def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotIndex, dt):
+    """One control tick of the paper's controller (pure)."""
+    # Swing phase from TAR for the touchdown test, before the phase update.
+    lead = st.stance
+    length = swing.step_length(st.v_avg, p.step_length0, p.step_length_gain)
+    tar_land = swing.landing_tar(length, s.torso_com[2] - s.heel_pos[lead][2])
+    tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
+    s_swing = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)
+    st = update_phase(p, st, s, t, v_target, tar_lead, s_swing, idx, dt)
+
+    lead = st.stance
+    other = 1 - lead
+    standing = (st.phase == STAND) | (p.stand_only > 0.5)
+    in_double = (st.phase == DSP) | (st.phase == LIP) | standing
+    pushing = (st.phase == DSP) & st.pushing
+    tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
+    f_lead = s.heel_force[lead] + s.toe_force[lead]
+    lead_ok = (p.push_lead_force <= 0.0) | (f_lead > p.push_lead_force)  # push gate (not the paper's)
+    direction = push.push_direction(s.cop[other], s.torso_com)
+    k = Tick(
+        lead=lead, other=other, phase=st.phase,
+        trailing=(st.phase == LIP) | pushing | standing, pushing=pushing, standing=standing,
+        tar=tar_lead, length=length, tar_land=tar_land,
+        s_swing=jnp.where(in_double, 0.0, swing.swing_progress(tar_lead, st.swing_tar0, tar_land,
+                                                                p.swing_min_sweep)),
+        f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, st.f_push, 0.0), direction=direction,
+        side_sign=jnp.where(other == 0, -1.0, 1.0),
+        pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
+        r_tor_d=euler_zmyx_matrix(0.0, 0.0, -p.torso_pitch), in_double=in_double,
+        v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3),
+    )
+    tau = jnp.zeros(idx.nu)
+    for law in LIMB_LAWS:
+        tau, k = law(p, s, k, idx, tau)
     tau = jnp.clip(tau, -idx.ctrl_limit, idx.ctrl_limit)
+
     grf = s.foot_force[other]
     # The direction error is measured only while the pushing foot is on the ground (a foot in the
     # air has no reaction force and no direction).
     push_loaded = pushing & (s.heel_force[other] + s.toe_force[other] > p.f_liftoff)
     out = ControlOutput(
-        ctrl=tau, tar=tar_lead, f_des=f_des,
+        ctrl=tau, tar=tar_lead, f_des=k.f_des,
         f_push_actual=jnp.where(pushing, jnp.linalg.norm(grf), 0.0),
         push_dir_err=jnp.where(push_loaded, push.push_angle_error(grf, direction), 0.0),
-        push_loaded=push_loaded,
-        f_lead=f_lead, push_dir=direction,
-        torso_err=jnp.linalg.norm(posture.angle_axis_error_world(s.torso_R, r_tor_d)),
+        push_loaded=push_loaded, f_lead=f_lead, push_dir=direction,
+        torso_err=jnp.linalg.norm(posture.angle_axis_error_world(s.torso_R, k.r_tor_d)),
         pelvis_err=jnp.linalg.norm(posture.angle_axis_error_world(s.pelvis_R, jnp.eye(3))),
-        swing_s=s_swing,
+        swing_s=k.s_swing,
     )
     return out, st

@@ -22,9 +22,10 @@ class ControllerConfig:
     k2: float = 30.0  # N per (m/s), = k_d / T
     f_init: float = 100.0  # f(0), N
     f_min: float = 0.0  # lower bound of the push magnitude, N
-    push_max_time: float = 0.12  # longest push in one double support, s
-    push_end_tar: float = 0.10  # stop pushing when TAR over the leading heel exceeds this, rad
-    push_lead_force: float = 0.0  # push only while the leading foot carries more than this, N (0: always)
+    push_end_frac: float = 0.6  # the push ends when TAR over the leading heel has risen by this share of its (negative) value at the push's start toward 0 (sensor event)
+    push_min_time: float = 0.02  # the trailing foot's lift-off ends the push only after this, s
+    push_max_time: float = 0.30  # guard: longest push in one double support, s (ends on the timer)
+    push_lead_force: float = 0.0  # switch (not the paper's): push only while the leading foot carries more than this, N (0: off)
     # Torso orientation, eq. (14)-(18).
     kp_torso: float = 400.0  # N m/rad
     kd_torso: float = 40.0  # N m s/rad
@@ -33,6 +34,7 @@ class ControllerConfig:
     # Pelvis orientation at the stance hip, eq. (19)-(22).
     kp_pelvis: float = 500.0  # N m/rad
     kd_pelvis: float = 50.0  # N m s/rad
+    comp_full_waist: float = 0.0  # switch (not the paper's): > 0.5 compensates the whole waist torque (push part, eq. 9) and the other hip at the stance hip, not eq. (16) alone
     # Knee held fixed in stance and push.
     knee_stance: float = 0.05  # rad
     kp_knee: float = 600.0  # N m/rad
@@ -43,7 +45,8 @@ class ControllerConfig:
     swing_height: float = 0.06  # foot clearance at mid swing, m
     step_length0: float = 0.10  # step length at zero speed, m (short steps: short SSP, less lateral divergence)
     step_length_gain: float = 0.30  # extra step length per m/s of average speed, s (0.2 lands too short above 0.7 m/s)
-    k_speed_place: float = 0.20  # landing shift per m/s of speed above target, s
+    k_speed_place: float = 0.0  # switch (not the paper's): landing shift per m/s of speed above target, a second speed loop, s (0: off)
+    land_from_com: float = 0.0  # switch (not the paper's): > 0.5 lands half a step ahead of the mass centre instead of one step ahead of the stance ankle
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     k_yaw_swing: float = 0.0  # swing hip yaw target per rad of pelvis yaw (world), keeps the foot pointing ahead
@@ -54,8 +57,13 @@ class ControllerConfig:
     step_width_min: float = 0.0  # lateral distance swing-to-stance sole kept within [min, max], m
     step_width_max: float = 0.35
     # Stance ankle: pitch near passive, roll regulates the centre of pressure.
-    kp_ankle: float = 20.0  # N m/rad (foot flat tendency)
-    kd_ankle: float = 1.0  # N m s/rad
+    flat_foot: float = 0.0  # switch (not the paper's): > 0.5 holds the stance sole level with a weak ankle (a point foot at the ankle) and lands the swing sole level
+    kp_rocker: float = 300.0  # two-point foot: stance ankle stiffness holding the sole perpendicular to the leg, N m/rad
+    kd_rocker: float = 5.0  # N m s/rad
+    k_pivot_ff: float = 1.0  # feed-forward share of the ground reaction's moment about the ankle, taken at the heel or toe (sub-phase)
+    heel_strike_pitch: float = 0.0  # extra toe-up of the swing sole at landing, rad
+    kp_ankle: float = 20.0  # flat_foot: N m/rad (foot flat tendency)
+    kd_ankle: float = 1.0  # flat_foot: N m s/rad
     k_cop_roll: float = 40.0  # N m per rad of torso roll
     kd_cop_roll: float = 4.0  # N m s/rad
     k_cop_cp: float = 0.0  # stance COP lateral shift per m of capture point off its reference, m/m
@@ -69,6 +77,7 @@ class ControllerConfig:
     f_liftoff: float = 10.0  # foot unloaded below this, N
     lip_max_time: float = 0.05  # longest landing-impact phase, s
     min_swing_time: float = 0.15  # touchdown not accepted before this, s
+    start_time: float = 0.5  # standing start: the manual start command (first push) at this time, s
     # Standing test: > 0.5 holds the machine in DSP (both feet down, no push, no lift-off).
     stand_only: float = 0.0
     kp_stand: float = 600.0  # standing test: ankle-pitch torque per m of COM ahead of mid-feet, N m/m
@@ -78,12 +87,14 @@ class ControllerConfig:
         """Refuse gains that cannot make sense."""
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("torso_pitch", "step_width_min"):  # may be < 0 (cross-over step)
+            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch"):  # may be < 0
                 continue
             if v < 0:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")
         if self.k_vf < 1.0:
             raise ValueError(f"k_vf must be >= 1 (the paper's k_vf >= 1), got {self.k_vf}")
+        if self.push_end_frac > 1.0:
+            raise ValueError(f"push_end_frac must be in [0, 1], got {self.push_end_frac}")
         if self.f_liftoff >= self.f_contact:
             raise ValueError("f_liftoff must be below f_contact (hysteresis)")
 

@@ -22,6 +22,25 @@ def leading_leg_force(f, phi, v, mass, leg_length):
     return mass * G * jnp.cos(phi / 2.0) - mass * v**2 / leg_length - f * jnp.cos(phi)
 
 
+def leg_angle(hip, ankle_a, ankle_b):
+    """Angle between the two legs (hip -> ankle lines), rad (phi of eq. 1-5)."""
+    a = ankle_a - hip
+    b = ankle_b - hip
+    c = jnp.dot(a, b) / jnp.maximum(jnp.linalg.norm(a) * jnp.linalg.norm(b), 1e-6)
+    return jnp.arccos(jnp.clip(c, -1.0, 1.0))
+
+
+def push_force_at_touchdown(f_prev, e_last, e_before, k1, k2, f_min, phi, v, mass, leg_length):
+    """This step's push magnitude, eq. (3) capped by eq. (5) and floored at f_min: (f(i) N, capped bool).
+
+    ``e_last`` = v_d(i-1) - v_a(i-1) (the step that just ended), ``e_before`` = e(i-2); ``phi`` and
+    ``v`` are the leg angle (rad) and torso speed (m/s) at touchdown, the (i-1) values of eq. (5).
+    """
+    f = push_force_update(f_prev, e_last, e_before, k1, k2)
+    cap = push_force_cap(phi, v, mass, leg_length)
+    return jnp.maximum(jnp.minimum(f, cap), f_min), f > cap
+
+
 def push_direction(cop, torso_com):
     """Unit vector from the trailing foot's COP P to the torso's mass centre O, eq. (6)."""
     po = torso_com - cop

@@ -36,16 +36,20 @@ def swing_progress(tar_now, tar0, tar_land, min_sweep=0.05):
     return jnp.clip((tar_now - tar0) / jnp.maximum(tar_land - tar0, min_sweep), 0.0, 1.0)
 
 
-def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None):
+def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None, stance_ankle_y=None):
     """Sagittal and lateral landing target of the swing ankle (world X, Y), m.
 
-    Y: half a step ahead of the torso mass centre, shifted by the speed error (Raibert-like).
+    Y: one step length ahead of the stance ankle (``stance_ankle_y``: the heel-to-heel step is
+    then the law's L), or with the ``land_from_com`` switch half a step ahead of the mass centre;
+    plus ``k_speed_place`` x the speed error (a second speed loop, 0 in the paper's setting).
     X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width to the swing
     side, plus a shift along the pelvis roll read by the orientation sensor; the lateral distance
     to the stance sole is clipped to [step_width_min, step_width_max].
     """
     h = jnp.maximum(com[2], 0.3)
-    y = com[1] + 0.5 * length + p.k_speed_place * (v - v_target)
+    y_com = com[1] + 0.5 * length
+    y = y_com if stance_ankle_y is None else jnp.where(p.land_from_com > 0.5, y_com, stance_ankle_y + length)
+    y = y + p.k_speed_place * (v - v_target)
     x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * p.step_width
          - p.k_roll_place * roll)
     if stance_x is not None:  # keep the feet apart (no crossing) and the stance within reach

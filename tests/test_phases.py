@@ -1,0 +1,178 @@
+"""The hybrid phase machine (phases.update_phase) under scripted sensor sequences.
+
+Each test builds sensor readings by hand (no physics), steps the machine, and checks the phase
+it reaches, the step bookkeeping, the push-end cause, and the eq. (3) / eq. (5) wiring at
+touchdown against a numpy reference written from the paper's formulas.
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_walk import robot
+from mjx_walk.control import phases
+from mjx_walk.control.params import ControllerConfig, to_params
+from mjx_walk.control.state import (DSP, LIP, PUSH_END_LIFTOFF, PUSH_END_TAR, PUSH_END_TIMER,
+                                    PUSH_RUNNING, SSP_HEEL, SSP_TOE, STAND, initial_state)
+from mjx_walk.sensors import Sensors, build_index
+
+DT = 0.001
+
+
+@pytest.fixture(scope="module")
+def idx():
+    return build_index(robot.build_model())
+
+
+def sensors(**kw):
+    """Readings of a robot standing at the origin (left foot ahead by 0.2 m), overridden by ``kw``."""
+    f32 = lambda x: jnp.asarray(x, jnp.float32)
+    base = dict(
+        q=np.zeros(21), qd=np.zeros(21), torso_R=np.eye(3), torso_omega=np.zeros(3),
+        torso_com=[0.0, 0.0, 1.05], torso_com_vel=[0.0, 0.7, 0.0], upper_com=[0.0, 0.0, 1.05],
+        pelvis_R=np.eye(3), pelvis_omega=np.zeros(3), pelvis_com=[0.0, 0.0, 0.85],
+        waist_pos=[0.0, 0.0, 0.9], hip_pos=[[-0.075, 0.0, 0.8], [0.075, 0.0, 0.8]],
+        com=[0.0, 0.0, 0.9], heel_pos=[[-0.075, 0.1, 0.0], [0.075, -0.1, 0.0]],
+        toe_pos=[[-0.075, 0.2, 0.0], [0.075, 0.0, 0.0]], sole_pos=[[-0.075, 0.15, 0.0], [0.075, -0.05, 0.0]],
+        foot_R=np.stack([np.eye(3)] * 2), heel_force=[0.0, 0.0], toe_force=[0.0, 0.0],
+        foot_force=np.zeros((2, 3)), cop=[[-0.075, 0.15, 0.0], [0.075, -0.05, 0.0]],
+        joint_axis=np.zeros((21, 3)), joint_anchor=np.zeros((21, 3)), leg_gap=1.0)
+    base.update(kw)
+    return Sensors(**{k: f32(v) for k, v in base.items()})
+
+
+def params(**kw):
+    return to_params(dataclasses.replace(ControllerConfig(), **kw))
+
+
+_STEP = {}
+
+
+def run(p, st, s, t, idx, tar=-0.1, swing_s=0.0, v_target=0.7):
+    if id(idx) not in _STEP:  # one compilation per index (the index is static data)
+        _STEP[id(idx)] = jax.jit(lambda p, st, s, t, v, tar, sw: phases.update_phase(p, st, s, t, v, tar, sw, idx, DT))
+    f = jnp.float32
+    return _STEP[id(idx)](p, st, s, f(t), f(v_target), f(tar), f(swing_s))
+
+
+def test_ssp_heel_then_toe_latched(idx):
+    p = params()
+    st = initial_state(100.0)  # SSP_HEEL on the left leg
+    st = run(p, st, sensors(heel_force=[200.0, 0.0], toe_force=[50.0, 0.0]), 0.01, idx)
+    assert int(st.phase) == SSP_HEEL
+    st = run(p, st, sensors(heel_force=[80.0, 0.0], toe_force=[150.0, 0.0]), 0.02, idx)
+    assert int(st.phase) == SSP_TOE
+    # the heel loaded again does not take the machine back: one heel -> toe transition per step
+    st = run(p, st, sensors(heel_force=[200.0, 0.0], toe_force=[20.0, 0.0]), 0.03, idx)
+    assert int(st.phase) == SSP_TOE
+
+
+def test_touchdown_needs_time_phase_and_force(idx):
+    p = params(min_swing_time=0.15, f_contact=30.0)
+    s_loaded = sensors(heel_force=[0.0, 50.0], toe_force=[200.0, 0.0])
+    st0 = initial_state(100.0)
+    assert int(run(p, st0, s_loaded, 0.10, idx, swing_s=0.9).phase) != LIP  # too early
+    assert int(run(p, st0, s_loaded, 0.20, idx, swing_s=0.4).phase) != LIP  # swing not done
+    light = sensors(heel_force=[0.0, 20.0], toe_force=[200.0, 0.0])
+    assert int(run(p, st0, light, 0.20, idx, swing_s=0.9).phase) != LIP  # swing foot not loaded
+    st = run(p, st0, s_loaded, 0.20, idx, swing_s=0.9)
+    assert int(st.phase) == LIP and int(st.stance) == 1 and int(st.step) == 1 and bool(st.new_step)
+
+
+def test_eq3_and_eq5_wiring_at_touchdown(idx):
+    """f(i) = f(i-1) + (k1+k2) e(i-1) - k2 e(i-2), capped by eq. (5) with phi, v at touchdown."""
+    k1, k2, f_prev = 150.0, 30.0, 120.0
+    p = params(k1=k1, k2=k2, f_min=0.0)
+    e_before = 0.05  # e(i-2), left by the previous touchdown
+    st = initial_state(f_prev).replace(e1=jnp.float32(e_before), y_step=jnp.float32(-0.35),
+                                       t_step=jnp.float32(0.0))
+    s = sensors(heel_force=[0.0, 50.0], toe_force=[200.0, 0.0], torso_com=[0.0, 0.0, 1.05])
+    t = 0.5  # the torso moved 0.35 m in 0.5 s: v_a = 0.7; target 0.8 for the whole step
+    vd_sum = 0.8 * (t - DT)
+    st = st.replace(vd_sum=jnp.float32(vd_sum))
+    out = run(p, st, s, t, idx, swing_s=0.9, v_target=0.8)
+    v_a = 0.35 / t
+    v_d = (vd_sum + 0.8 * DT) / t
+    e_last = v_d - v_a
+    f_ref = f_prev + (k1 + k2) * e_last - k2 * e_before
+    # eq. (5) from the leg angle (hip midpoint to the soles) and the torso speed
+    hip = np.array([0.0, 0.0, 0.8])
+    a, b = np.array([-0.075, 0.15, 0.0]) - hip, np.array([0.075, -0.05, 0.0]) - hip
+    phi = np.arccos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
+    m, l, v = idx.total_mass, idx.leg_length, 0.7
+    cap = (m * 9.81 * np.cos(phi / 2) - m * v**2 / l) / np.cos(phi)
+    assert f_ref < cap
+    assert float(out.f_push) == pytest.approx(f_ref, rel=1e-4)
+    assert float(out.e1) == pytest.approx(e_last, rel=1e-4)  # becomes e(i-2) of the next step
+    assert not bool(out.cap_active)
+    big = run(params(k1=5000.0, k2=0.0), st, s, t, idx, swing_s=0.9, v_target=0.8)
+    assert float(big.f_push) == pytest.approx(cap, rel=1e-4) and bool(big.cap_active)
+
+
+def test_lip_ends_when_the_reaction_passes_its_peak(idx):
+    p = params()
+    st = initial_state(100.0).replace(phase=jnp.int32(LIP), t_phase=jnp.float32(0.0))
+    for t, f in ((0.002, 300.0), (0.004, 500.0), (0.006, 480.0)):
+        st = run(p, st, sensors(heel_force=[f, 0.0], toe_force=[0.0, 200.0]), t, idx, tar=-0.12)
+        assert int(st.phase) == LIP
+    st = run(p, st, sensors(heel_force=[400.0, 0.0], toe_force=[0.0, 200.0]), 0.008, idx, tar=-0.12)
+    assert int(st.phase) == DSP and bool(st.pushing) and int(st.push_cause) == PUSH_RUNNING
+    assert float(st.tar_push0) == pytest.approx(-0.12)
+
+
+def _pushing(t0=0.0, tar0=-0.12):
+    return initial_state(100.0).replace(phase=jnp.int32(DSP), pushing=jnp.asarray(True),
+                                        t_phase=jnp.float32(t0), tar_push0=jnp.float32(tar0))
+
+
+@pytest.mark.parametrize("frac", [0.3, 0.6])
+def test_push_ends_on_the_tar_event(idx, frac):
+    p = params(push_end_frac=frac)
+    s = sensors(heel_force=[300.0, 50.0], toe_force=[0.0, 150.0])
+    end = (1 - frac) * -0.12
+    st = run(p, _pushing(), s, 0.05, idx, tar=end - 0.005)
+    assert bool(st.pushing)
+    st = run(p, st, s, 0.06, idx, tar=end + 0.005)
+    assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR and bool(st.push_end)
+    assert float(st.push_time) == pytest.approx(0.06)
+    assert int(st.phase) == DSP  # the trailing leg lifts next; the SSP starts on its lift-off
+
+
+def test_push_ends_on_the_trailing_liftoff_after_min_time(idx):
+    p = params(push_min_time=0.02, f_liftoff=10.0)
+    unloaded = sensors(heel_force=[300.0, 0.0], toe_force=[0.0, 5.0])
+    assert bool(run(p, _pushing(), unloaded, 0.01, idx).pushing)  # too early to count
+    st = run(p, _pushing(), unloaded, 0.03, idx)
+    assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_LIFTOFF
+
+
+def test_push_ends_on_the_timer_guard(idx):
+    p = params(push_max_time=0.3)
+    s = sensors(heel_force=[300.0, 50.0], toe_force=[0.0, 150.0])
+    assert bool(run(p, _pushing(), s, 0.29, idx).pushing)
+    st = run(p, _pushing(), s, 0.31, idx)
+    assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TIMER
+
+
+def test_trailing_liftoff_starts_the_ssp(idx):
+    p = params()
+    st = _pushing().replace(pushing=jnp.asarray(False))
+    st = run(p, st, sensors(heel_force=[300.0, 0.0], toe_force=[0.0, 30.0]), 0.2, idx, tar=-0.02)
+    assert int(st.phase) == DSP
+    st = run(p, st, sensors(heel_force=[300.0, 0.0], toe_force=[0.0, 2.0]), 0.21, idx, tar=-0.01)
+    assert int(st.phase) == SSP_HEEL and int(st.stance) == 0
+    assert float(st.swing_tar0) == pytest.approx(-0.01)
+
+
+def test_stand_until_the_manual_start(idx):
+    p = params(start_time=0.5)
+    st = initial_state(200.0, phase=STAND)
+    s = sensors(heel_force=[150.0, 150.0], toe_force=[50.0, 50.0])
+    st = run(p, st, s, 0.3, idx)
+    assert int(st.phase) == STAND and not bool(st.pushing)
+    st = run(p, st, s, 0.5, idx, tar=-0.1)
+    assert int(st.phase) == DSP and bool(st.pushing) and float(st.tar_push0) == pytest.approx(-0.1)
+    assert float(st.t_step) == pytest.approx(0.5)  # the first step's average speed counts from here

@@ -72,8 +72,9 @@ def format_table(rows: list[dict], cols: list[str]) -> str:
     return "\n".join(out)
 
 
-SUMMARY_COLS = ["walker", "fell", "t_fall", "distance", "steps", "speed_err_mean", "speed_err_max",
-                "step_length_mean", "push_dir_err_mean_deg", "cap_activations", "cost_of_transport"]
+SUMMARY_COLS = ["walker", "fell", "t_fall", "distance", "steps", "speed_err_mean", "speed_err_max", "speed_err_rms",
+                "step_length_mean", "push_dir_err_mean_deg", "cap_activations", "push_timer_share",
+                "ssp_toe_share", "cost_of_transport"]
 
 
 def cmd_run(a) -> int:

@@ -73,6 +73,9 @@ class RobotParams:
     heel_to_ankle: float = 0.035  # heel line behind the ankle axis, m
     contact_radius: float = 0.01  # radius of the heel/toe contact spheres, m
     friction: float = 1.0  # foot-floor sliding friction coefficient
+    # Spin (torsional) friction of each heel/toe contact, m (MuJoCo condim 4): a contact patch of
+    # radius r resists spin with about (2/3) mu r. 0: point contacts (condim 3), no spin friction.
+    torsional_friction: float = 0.03
     # Drives (N m), rotor armature (kg m^2) and viscous joint damping (N m s/rad).
     torque_hip: float = 150.0
     torque_knee: float = 150.0
@@ -261,8 +264,9 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
             for k, x in (("in", -sx), ("out", sx)):
                 foot.add_geom(name=f"{side}_{line}_{k}", type=SPH, size=[r, 0, 0], mass=0.0,
                               pos=[x * (p.foot_width / 2 - r), y, -h + r], rgba=[0.9, 0.4, 0.2, 1],
-                              contype=0, conaffinity=1, condim=3,
-                              friction=[p.friction, 0.005, 0.0001], solref=list(phys.contact_solref))
+                              contype=0, conaffinity=1, condim=4 if p.torsional_friction > 0 else 3,
+                              friction=[p.friction, p.torsional_friction or 0.005, 0.0001],
+                              solref=list(phys.contact_solref))
             foot.add_site(name=f"{side}_{line}", pos=[0, y, -h], size=[0.005, 0, 0])
         foot.add_site(name=f"{side}_sole", pos=[0, (y_heel + y_toe) / 2, -h], size=[0.005, 0, 0])
         if phys.self_collision:  # inner-edge capsule for leg-leg contact (massless, invisible)

@@ -41,6 +41,8 @@ class RobotIndex:
     leg_slots: np.ndarray  # (nleg,) contact slots of the leg-leg pairs (empty without self-collision)
     ncon: int  # floor slots
     foot_half_width: float  # half the sole width (lateral COP range), m
+    contact_half_span: float  # half the lateral distance between a heel (toe) line's contact points, m
+    friction: float  # foot-floor sliding friction coefficient
     nu: int  # actuators (= actuated joints)
     total_mass: float
     upper_mass: float  # torso + arms, kg
@@ -107,6 +109,7 @@ def build_index(m: mujoco.MjModel) -> RobotIndex:
     is_toe = np.array(["_toe_" in g for g in gnames])
     sphere = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "left_heel_in")
     half_width = float(abs(m.geom_pos[sphere][0]) + m.geom_size[sphere][0])
+    half_span = float(abs(m.geom_pos[sphere][0]))
     arm_mass = sum(m.body_mass[body(f"{s}_arm")] for s in SIDES)
     heel = m.site_pos[site("left_heel")]
     leg = -(m.body_pos[body("left_calf")][2] + m.body_pos[body("left_foot")][2] + heel[2])
@@ -119,7 +122,8 @@ def build_index(m: mujoco.MjModel) -> RobotIndex:
         toe_site=np.array([site(f"{s}_toe") for s in SIDES]),
         sole_site=np.array([site(f"{s}_sole") for s in SIDES]),
         floor_slots=floor_slots, contact_side=side, contact_is_toe=is_toe, leg_slots=leg_slots,
-        ncon=len(side), foot_half_width=half_width, nu=int(m.nu),
+        ncon=len(side), foot_half_width=half_width, contact_half_span=half_span,
+        friction=float(m.geom_friction[sphere][0]), nu=int(m.nu),
         total_mass=float(m.body_mass.sum()),
         upper_mass=float(m.body_mass[body("torso")] + arm_mass),
         pelvis_mass=float(m.body_mass[body("pelvis")]), leg_length=float(leg),

@@ -58,7 +58,10 @@ def test_memory_is_per_walker_not_per_tick(engine, small_cfg):
     res = engine.run(p, 0.3, record=0)
     assert res.frames is None
     sizes = [x.size for x in jax.tree.leaves(res.state.acc)]
-    assert max(sizes) == 3
+    # scalars, a few counters and the 1 s moving-average ring per walker: nothing grows with ticks
+    from mjx_walk import metrics
+
+    assert max(sizes) == 3 * metrics.MOVAVG_BINS < res.ticks * 3
 
 
 def test_speed_profile_interpolation():

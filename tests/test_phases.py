@@ -123,8 +123,8 @@ def test_lip_ends_when_the_reaction_passes_its_peak(idx):
     assert float(st.tar_push0) == pytest.approx(-0.12)
 
 
-def _pushing(t0=0.0, tar0=-0.12):
-    return initial_state(100.0).replace(phase=jnp.int32(DSP), pushing=jnp.asarray(True),
+def _pushing(t0=0.0, tar0=-0.12, step=3):
+    return initial_state(100.0).replace(phase=jnp.int32(DSP), pushing=jnp.asarray(True), step=jnp.int32(step),
                                         t_phase=jnp.float32(t0), tar_push0=jnp.float32(tar0))
 
 
@@ -139,6 +139,16 @@ def test_push_ends_on_the_tar_event(idx, frac):
     assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR and bool(st.push_end)
     assert float(st.push_time) == pytest.approx(0.06)
     assert int(st.phase) == DSP  # the trailing leg lifts next; the SSP starts on its lift-off
+
+
+def test_the_start_push_runs_until_the_mass_centre_is_over_the_leading_heel(idx):
+    """Step 0 (the push out of STAND) ends on start_push_end_frac, not push_end_frac."""
+    p = params(push_end_frac=0.3, start_push_end_frac=1.0)
+    s = sensors(heel_force=[300.0, 50.0], toe_force=[0.0, 150.0])
+    st = run(p, _pushing(step=0), s, 0.05, idx, tar=-0.02)  # past the walking share, not over the heel
+    assert bool(st.pushing)
+    st = run(p, st, s, 0.06, idx, tar=0.001)
+    assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR
 
 
 def test_push_ends_on_the_trailing_liftoff_after_min_time(idx):

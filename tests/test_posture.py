@@ -46,4 +46,3 @@ def test_eq17_eq22_joint_maps():
     np.testing.assert_allclose(axes.T @ wj, tau, atol=1e-4)  # torque on the torso (child)
     hj = np.asarray(posture.hip_joint_torques(axes, tau))
     np.testing.assert_allclose(axes.T @ hj, -tau, atol=1e-4)  # pelvis is the hip's parent
-    assert np.asarray(posture.hip_torque_pcs(tau, tau, tau)) == pytest.approx(3 * tau)

@@ -31,7 +31,9 @@ def test_eq5_cap_makes_eq4_leading_force_zero():
         ref = (m * 9.81 * np.cos(phi / 2) - m * v**2 / l) / np.cos(phi)
         assert cap == pytest.approx(ref, rel=1e-4)
         assert float(push.leading_leg_force(cap, phi, v, m, l)) == pytest.approx(0.0, abs=1e-2)
-        assert float(push.leading_leg_force(0.9 * cap, phi, v, m, l)) > 0 or cap < 0
+        assert cap > 0  # in this range the cap is positive: below it the leading leg stays loaded,
+        assert float(push.leading_leg_force(0.9 * cap, phi, v, m, l)) > 0  # ... above it it would pull
+        assert float(push.leading_leg_force(1.1 * cap, phi, v, m, l)) < 0
 
 
 def test_eq6_direction():

@@ -33,8 +33,15 @@ def test_masses_equal_table1(model):
         assert body_mass(model, f"{s}_calf") == pytest.approx(1.25)
         assert body_mass(model, f"{s}_foot") == pytest.approx(1.0)
         assert body_mass(model, f"{s}_arm") == pytest.approx(1.5)
-    upper = body_mass(model, "torso") + 2 * 1.5 + 5.0
-    assert upper / 30.0 == pytest.approx(0.77, abs=0.1)  # "upper body approximately 70%"
+    # II: "the upper body accounts for approximately 70% of the total mass, and each leg for
+    # approximately 15%": from MuJoCo's subtree masses of the compiled model
+    sub = lambda n: model.body_subtreemass[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)]
+    total = model.body_subtreemass[0]
+    legs = [sub(f"{s}_thigh") for s in ("left", "right")]
+    upper = sub("pelvis") - sum(legs)
+    assert upper / total == pytest.approx(0.70, abs=0.08)
+    for leg in legs:
+        assert leg / total == pytest.approx(0.15, abs=0.04)
 
 
 def test_lengths_and_height(model):

@@ -73,5 +73,6 @@ def test_contact_slot_layout_without_tracing_matches_mjx(planar):
 
     m = robot.build_model(phys=robot.PhysicsParams(planar=planar))
     static = contact_slot_geoms(m)
-    assert static.shape == (8, 2)  # heel and toe spheres, two a line, two feet
+    # heel and toe spheres on the floor (two a line, two feet) and the four leg-leg pairs
+    assert static.shape == (8 + len(robot.SELF_COLLISION_PAIRS), 2)
     np.testing.assert_array_equal(static, contact_slot_geoms_traced(m))

@@ -31,7 +31,11 @@ def test_leg_ik_against_forward_kinematics():
 
 
 def test_step_length_and_landing_tar():
-    assert float(swing.step_length(0.83, 0.2, 0.22)) == pytest.approx(0.2 + 0.22 * 0.83)
+    v = np.linspace(0.0, 1.5, 16)
+    lengths = np.array([float(swing.step_length(x, 0.1, 0.2)) for x in v])
+    assert lengths[0] == pytest.approx(0.1) and np.all(np.diff(lengths) > 0)  # L(0) = l0, grows with v
+    assert float(swing.step_length(10.0, 0.1, 0.2)) == pytest.approx(0.8)  # clipped to reach
+    assert float(swing.step_length(-1.0, 0.1, 0.2)) == pytest.approx(0.05)
     assert float(swing.landing_tar(0.4, 1.0)) == pytest.approx(np.arctan2(0.2, 1.0))
 
 

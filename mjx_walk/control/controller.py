@@ -148,7 +148,12 @@ def pelvis_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     full = ax[waist].T @ tau[waist] + ax[hip[k.other]].T @ tau[hip[k.other]]
     comp = jnp.where(p.comp_full_waist > 0.5, full, k.tau_sw_pcs)
     tau_pel = posture.hip_torque_pcs(tau_tr, tau_gr, comp)
-    return tau.at[hip[k.lead]].add(posture.hip_joint_torques(ax[hip[k.lead]], tau_pel)), k
+    tau_hip = posture.hip_joint_torques(ax[hip[k.lead]], tau_pel)
+    # Switch (not the paper's): the stance-hip yaw torque kept within what the foot's friction
+    # couple can carry (mu N x the contact points' half span), so the stance foot does not spin.
+    lim = p.k_yaw_slip * idx.friction * jnp.maximum(k.f_lead, 0.0) * idx.contact_half_span
+    tau_hip = tau_hip.at[0].set(jnp.where(p.k_yaw_slip > 0.0, jnp.clip(tau_hip[0], -lim, lim), tau_hip[0]))
+    return tau.at[hip[k.lead]].add(tau_hip), k
 
 
 def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):

@@ -22,7 +22,7 @@ class ControllerConfig:
     k2: float = 30.0  # N per (m/s), = k_d / T
     f_init: float = 100.0  # f(0), N
     f_min: float = 0.0  # lower bound of the push magnitude, N
-    push_end_frac: float = 0.6  # the push ends when TAR over the leading heel has risen by this share of its (negative) value at the push's start toward 0 (sensor event)
+    push_end_frac: float = 0.3  # the push ends when TAR over the leading heel has risen by this share of its (negative) value at the push's start toward 0 (sensor event)
     push_min_time: float = 0.02  # the trailing foot's lift-off ends the push only after this, s
     push_max_time: float = 0.30  # guard: longest push in one double support, s (ends on the timer)
     push_lead_force: float = 0.0  # switch (not the paper's): push only while the leading foot carries more than this, N (0: off)
@@ -34,6 +34,7 @@ class ControllerConfig:
     # Pelvis orientation at the stance hip, eq. (19)-(22).
     kp_pelvis: float = 500.0  # N m/rad
     kd_pelvis: float = 50.0  # N m s/rad
+    k_yaw_slip: float = 0.0  # switch (not the paper's): > 0 caps the stance-hip yaw torque at this share of the foot's friction couple (mu N x half span), N m per N m
     comp_full_waist: float = 0.0  # switch (not the paper's): > 0.5 compensates the whole waist torque (push part, eq. 9) and the other hip at the stance hip, not eq. (16) alone
     # Knee held fixed in stance and push.
     knee_stance: float = 0.05  # rad
@@ -58,9 +59,9 @@ class ControllerConfig:
     step_width_max: float = 0.35
     # Stance ankle: pitch near passive, roll regulates the centre of pressure.
     flat_foot: float = 0.0  # switch (not the paper's): > 0.5 holds the stance sole level with a weak ankle (a point foot at the ankle) and lands the swing sole level
-    kp_rocker: float = 300.0  # two-point foot: stance ankle stiffness holding the sole perpendicular to the leg, N m/rad
-    kd_rocker: float = 5.0  # N m s/rad
-    k_pivot_ff: float = 1.0  # feed-forward share of the ground reaction's moment about the ankle, taken at the heel or toe (sub-phase)
+    kp_rocker: float = 1000.0  # two-point foot: stance ankle stiffness holding the sole perpendicular to the leg, N m/rad
+    kd_rocker: float = 14.0  # N m s/rad
+    k_pivot_ff: float = 0.7  # feed-forward share of the ground reaction's moment about the ankle, taken at the heel or toe (sub-phase)
     heel_strike_pitch: float = 0.0  # extra toe-up of the swing sole at landing, rad
     kp_ankle: float = 20.0  # flat_foot: N m/rad (foot flat tendency)
     kd_ankle: float = 1.0  # flat_foot: N m s/rad
@@ -78,6 +79,7 @@ class ControllerConfig:
     lip_max_time: float = 0.05  # longest landing-impact phase, s
     min_swing_time: float = 0.15  # touchdown not accepted before this, s
     start_time: float = 0.5  # standing start: the manual start command (first push) at this time, s
+    start_push_end_frac: float = 1.0  # standing start: push_end_frac of the first push (1: push until the mass centre is over the leading heel)
     # Standing test: > 0.5 holds the machine in DSP (both feet down, no push, no lift-off).
     stand_only: float = 0.0
     kp_stand: float = 600.0  # standing test: ankle-pitch torque per m of COM ahead of mid-feet, N m/m
@@ -93,8 +95,9 @@ class ControllerConfig:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")
         if self.k_vf < 1.0:
             raise ValueError(f"k_vf must be >= 1 (the paper's k_vf >= 1), got {self.k_vf}")
-        if self.push_end_frac > 1.0:
-            raise ValueError(f"push_end_frac must be in [0, 1], got {self.push_end_frac}")
+        for name in ("push_end_frac", "start_push_end_frac"):
+            if getattr(self, name) > 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.f_liftoff >= self.f_contact:
             raise ValueError("f_liftoff must be below f_contact (hysteresis)")
 

@@ -57,7 +57,8 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     # the next SSP.
     in_dsp = st.phase == DSP
     pushing_now = in_dsp & st.pushing
-    end_tar = tar_lead >= (1.0 - p.push_end_frac) * st.tar_push0
+    frac = jnp.where(st.step == 0, p.start_push_end_frac, p.push_end_frac)  # step 0: the start push
+    end_tar = tar_lead >= (1.0 - frac) * st.tar_push0
     end_lift = (f_other < p.f_liftoff) & (t_in > p.push_min_time)
     end_timer = t_in > p.push_max_time
     push_stop = pushing_now & (end_tar | end_lift | end_timer)

@@ -1,0 +1,113 @@
+"""A/B of the departures from the paper: each variant (controller settings over a base config)
+times N seeds, all in one batched rollout; a Markdown table and a CSV of every walker.
+
+    python scripts/ab_switches.py configs/paper.toml --seeds 16 --duration 200 --out docs/results/ab
+
+Variants are controller-only (traced gains: one compilation for all). Batch figures count every
+walker: survival is "standing / all", the error columns are over the standing walkers, and the
+table says how many that is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import os
+import sys
+import time
+
+import numpy as np
+
+# name -> controller overrides (the paper's method is the base config itself)
+VARIANTS = {
+    "paper (base)": {},
+    "flat_foot": {"flat_foot": 1.0},
+    "comp_full_waist": {"comp_full_waist": 1.0},
+    "k_speed_place=0.2": {"k_speed_place": 0.2},
+    "land_from_com": {"land_from_com": 1.0},
+    "push on a 0.12 s clock": {"push_end_frac": 1.0, "push_max_time": 0.12, "push_min_time": 10.0},
+    "all departures": {"flat_foot": 1.0, "comp_full_waist": 1.0, "k_speed_place": 0.2, "land_from_com": 1.0,
+                       "push_end_frac": 1.0, "push_max_time": 0.12, "push_min_time": 10.0},
+}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("config")
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--only", action="append", default=[], help="run only these variants (repeatable)")
+    ap.add_argument("--out", required=True, help="output prefix: PREFIX.csv and PREFIX.md")
+    a = ap.parse_args(argv)
+
+    from mjx_walk import cli, config, engine
+
+    cli.xla_gpu_defaults()
+    names = [n for n in VARIANTS if not a.only or n in a.only]
+    n = a.seeds * len(names)
+    cfg = config.load(a.config, a.set + [f"scenario.walkers={n}", f"scenario.duration={a.duration}"])
+    engine.enable_compilation_cache()
+    import jax.numpy as jnp
+
+    eng = engine.Engine(cfg)
+    params = eng.batch_params(cfg)
+    # walker v * seeds + k: variant v, seed scenario.seed + k (the same seeds for every variant)
+    seeds = (cfg.scenario.seed + np.tile(np.arange(a.seeds), len(names))).astype(np.uint32)
+    ctrl = params.ctrl
+    over = {}
+    for v, name in enumerate(names):
+        for key, val in VARIANTS[name].items():
+            col = over.setdefault(key, np.asarray(getattr(ctrl, key)).copy())
+            col[v * a.seeds:(v + 1) * a.seeds] = val
+    ctrl = dataclasses.replace(ctrl, **{k: jnp.asarray(v, jnp.float32) for k, v in over.items()})
+    params = params.replace(ctrl=ctrl, seed=jnp.asarray(seeds))
+    t0 = time.perf_counter()
+    res = eng.run(params, a.duration)
+    wall = time.perf_counter() - t0
+    rows = []
+    for i, r in enumerate(res.rows):
+        rows.append({"variant": names[i // a.seeds], "seed": int(seeds[i]), **r})
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)) or ".", exist_ok=True)
+    with open(a.out + ".csv.tmp", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(a.out + ".csv.tmp", a.out + ".csv")
+    table = markdown(rows, names, a, cfg, wall)
+    with open(a.out + ".md.tmp", "w") as f:
+        f.write(table)
+    os.replace(a.out + ".md.tmp", a.out + ".md")
+    print(table)
+    return 0
+
+
+def markdown(rows, names, a, cfg, wall) -> str:
+    import jax
+
+    nan = float("nan")
+    lines = [f"`python scripts/ab_switches.py {a.config} --seeds {a.seeds} --duration {a.duration:g}"
+             + "".join(f" --set {s}" for s in a.set) + f"` ({len(rows)} walkers, {wall:.0f} s on "
+             f"{jax.devices()[0].device_kind}; physics step {cfg.sim.timestep * 1e3:g} ms, "
+             f"{cfg.sim.iterations} solver iterations; steady window from {cfg.scenario.steady_window_start:g} s)",
+             "",
+             "| variant | standing | falls at (s) | worst step % (max over standing) | RMS % (mean) | "
+             "push dir. err. ° | unloaded ms (longest) | timer share | heel / toe / flat in SSP |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name in names:
+        rs = [r for r in rows if r["variant"] == name]
+        up = [r for r in rs if not r["fell"]]
+        f = lambda k, rr=up: np.nanmean([r[k] for r in rr]) if rr else nan
+        worst = np.nanmax([r["speed_err_max"] for r in up]) if up else nan
+        falls = sorted(round(r["t_fall"], 1) for r in rs if r["fell"])
+        lines.append(
+            f"| {name} | {len(up)}/{len(rs)} | {', '.join(map(str, falls[:6])) + (' ...' if len(falls) > 6 else '') or '-'} "
+            f"| {worst * 100:.1f} | {f('speed_err_rms') * 100:.2f} | {f('push_dir_err_mean_deg'):.1f} "
+            f"| {f('unload_longest_s') * 1e3:.0f} | {f('push_timer_share', rs):.2f} "
+            f"| {f('ssp_heel_share', rs):.2f} / {f('ssp_toe_share', rs):.2f} / {f('ssp_flat_share', rs):.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -45,7 +45,7 @@ class ControllerConfig:
     kd_swing: float = 15.0  # N m s/rad
     swing_height: float = 0.06  # foot clearance at mid swing, m
     step_length0: float = 0.10  # step length at zero speed, m (short steps: short SSP, less lateral divergence)
-    step_length_gain: float = 0.30  # extra step length per m/s of average speed, s (0.2 lands too short above 0.7 m/s)
+    step_length_gain: float = 0.20  # extra step length per m/s of average speed, s
     k_speed_place: float = 0.0  # switch (not the paper's): landing shift per m/s of speed above target, a second speed loop, s (0: off)
     land_from_com: float = 0.0  # switch (not the paper's): > 0.5 lands half a step ahead of the mass centre instead of one step ahead of the stance ankle
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad

@@ -25,4 +25,6 @@ def test_sweep_spec_expands(path):
 def test_paper_2ms_is_the_paper_scenario_on_a_2ms_step():
     a, b = config.load(str(ROOT / "configs/paper.toml")), config.load(str(ROOT / "configs/paper_2ms.toml"))
     assert b.sim.timestep == pytest.approx(2 * a.sim.timestep)
-    assert b.scenario == a.scenario
+    for key in ("duration", "speed_profile", "steady_start", "walkers"):  # the same scenario ...
+        assert getattr(b.scenario, key) == getattr(a.scenario, key), key
+    assert b.controller.flat_foot == 1.0  # ... run by the pre-audit controller (paper_legacy.toml)

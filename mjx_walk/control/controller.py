@@ -162,16 +162,15 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     knee = jnp.asarray(idx.knee)[lead]
     tau = tau.at[knee].add(_pd(p.kp_knee, p.kd_knee, p.knee_stance, s.q[knee], s.qd[knee]))
     ap = jnp.asarray(idx.ankle_pitch)
-    _, _, pitch_foot = euler_zmyx_angles(s.foot_R[lead])
+    pitch_feet = euler_zmyx_angles(s.foot_R)[2]  # sole pitch of both feet, rad
     tau_ap = jnp.where(p.flat_foot > 0.5,
-                       -p.kp_ankle * pitch_foot - p.kd_ankle * s.qd[ap[lead]],
-                       two_point_foot_torque(p, s, lead, k.phase == SSP_TOE, idx))
+                       -p.kp_ankle * pitch_feet[lead] - p.kd_ankle * s.qd[ap[lead]],
+                       two_point_foot_torque(p, s, lead, pitch_feet[lead], k.phase == SSP_TOE, idx))
     # Standing (STAND phase, standing test): both ankle pitches hold the soles flat (the legs and
     # the floor make a rigid triangle), or with flat_foot the COM over the middle of the feet (an
     # ankle torque -tau rotates the leg about +x, i.e. moves the COM to -Y) ...
     tau_stand = -p.kp_stand * (s.com[1] - 0.5 * (s.sole_pos[0][1] + s.sole_pos[1][1])) \
         - p.kd_stand * s.torso_com_vel[1]
-    pitch_feet = euler_zmyx_angles(s.foot_R)[2]
     tau_flat = -p.kp_rocker * pitch_feet - p.kd_rocker * s.qd[ap]
     tau_stand_p = jnp.where(p.flat_foot > 0.5, 0.5 * tau_stand, tau_flat)
     tau = jnp.where(k.standing, tau.at[ap].set(tau_stand_p), tau.at[ap[lead]].add(tau_ap))
@@ -192,7 +191,7 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     return tau, k
 
 
-def two_point_foot_torque(p, s: Sensors, side, on_toe, idx: RobotIndex):
+def two_point_foot_torque(p, s: Sensors, side, pitch_foot, on_toe, idx: RobotIndex):
     """Stance ankle pitch of the two-point foot (III-A), N m.
 
     The sole is held perpendicular to the hip -> ankle line, so the foot rolls with the leg: toe
@@ -202,7 +201,6 @@ def two_point_foot_torque(p, s: Sensors, side, on_toe, idx: RobotIndex):
     one point.
     """
     ap = jnp.asarray(idx.ankle_pitch)[side]
-    _, _, pitch_foot = euler_zmyx_angles(s.foot_R[side])
     anchor = s.joint_anchor[ap]
     target = leg_line_pitch(s.hip_pos[side], anchor)
     pivot = jnp.where(on_toe, s.toe_pos[side], s.heel_pos[side])

@@ -1,11 +1,7 @@
-"""mjx_walk: the ground-push humanoid walking controller as a batched MJX experiment engine."""
+"""mjx_walk: the ground-push humanoid walking controller as a batched MJX experiment engine.
 
-import contextlib as _contextlib
-import io as _io
-
-# mujoco.mjx prints "Failed to import warp" to stdout when NVIDIA Warp is absent (it is not
-# needed: we use the JAX implementation). Import it once here with that print swallowed.
-with _contextlib.redirect_stdout(_io.StringIO()):
-    import mujoco.mjx  # noqa: F401
+Importing the package imports nothing heavy (``mjx-walk --help`` answers at once); JAX and MuJoCo
+come with ``mjx_walk.engine`` and the modules it uses.
+"""
 
 __version__ = "0.1.0"

@@ -8,7 +8,7 @@ everything the program depends on and that is not an input of it:
 
 - the source of this package's modules but those that only drive or present runs
   (``EDGE_MODULES``): a change to the others is a new key,
-- the installed versions the sweep manifests record (``sweep.versions``: python, mujoco, MJX,
+- the installed versions the sweep manifests record (``provenance.versions``: python, mujoco, MJX,
   jax, jaxlib, numpy, ...), the backend, its device kind and count, ``XLA_FLAGS`` and the jax
   options that change lowering,
 - what the caller passes as ``static`` (the engine passes the compiled MjModel's bytes, the
@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import pickle
 import re
@@ -41,7 +42,7 @@ import jax
 import jax.monitoring
 from jax.experimental import serialize_executable
 
-from mjx_walk.sweep import versions
+from mjx_walk.provenance import versions
 
 _DIR: str | None = None
 _CODE_HASH: str | None = None
@@ -53,7 +54,7 @@ _JAX_CACHE_HITS = [0]
 
 # modules that only drive runs or present results: editing them does not change a program
 EDGE_MODULES = ("__main__.py", "cli.py", "sweep_cli.py", "view_cli.py", "sweep.py", "report.py",
-                "viz.py", "bench.py", "configio.py")
+                "viz.py", "bench.py", "configio.py", "progress.py", "provenance.py", "runtime.py")
 
 
 def _count_jax_cache_hits(event: str, **kwargs) -> None:
@@ -153,6 +154,56 @@ def key(static: Any, args: tuple) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+# how a part of a program's key is named when it alone differs from the nearest stored program
+PART_NAMES = {"code": "code", "versions": "package versions", "device": "device or XLA flags",
+              "model": "model", "robot": "[robot]", "sim": "[sim]", "program": "program",
+              "walkers": "batch size", "recorded walkers": "recording"}
+
+
+def parts(static: Any) -> dict[str, str]:
+    """The named parts of a program's key (short digests; small values as they are)."""
+    env = environment()
+    out = {"code": env["code"][:12],
+           "versions": hashlib.sha256(repr(env["versions"]).encode()).hexdigest()[:12],
+           "device": hashlib.sha256(repr({k: v for k, v in env.items()
+                                          if k not in ("code", "versions")}).encode()).hexdigest()[:12]}
+    items = static.items() if isinstance(static, dict) else [("static", static)]
+    for name, v in items:
+        out[name] = v if isinstance(v, (int, str)) and len(str(v)) <= 16 else \
+            hashlib.sha256(repr(v).encode()).hexdigest()[:12]
+    return out
+
+
+def miss_reason(static: Any) -> str | None:
+    """Why no stored program matches ``static`` (``None``: one does, it will be loaded).
+
+    Compares the key's parts with those of every stored program (``*.json`` beside the
+    executables) and names the parts in which the nearest one differs, e.g. ``"new batch size
+    (8)"``; ``"nothing stored yet"`` for an empty store, ``"program store off"`` without one.
+    """
+    d = get_dir()
+    if d is None:
+        return "program store off (MJX_WALK_EXEC_CACHE=0)"
+    mine = parts(static)
+    best = None
+    for f in Path(d).glob("*.json"):
+        if not os.path.exists(str(f)[:-5] + ".exe"):
+            continue
+        try:
+            theirs = json.loads(f.read_text())["parts"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        diff = [k for k in mine if theirs.get(k) != mine[k]]
+        if best is None or len(diff) < len(best):
+            best = diff
+        if not diff:
+            return None
+    if best is None:
+        return "nothing stored yet"
+    small = lambda k: f" ({mine[k]})" if isinstance(mine[k], int) else ""
+    return "new " + ", ".join(PART_NAMES.get(k, k) + small(k) for k in best)
+
+
 def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, str]:
     """``fn.lower(*args).compile()``, or the stored executable of the same key.
 
@@ -186,14 +237,16 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
         payload = pickle.dumps(serialize_executable.serialize(compiled))
     except (ValueError, NotImplementedError, TypeError, pickle.PicklingError):
         return compiled, "unsupported"
-    fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(payload)
-        os.replace(tmp, path)
-    except OSError:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    for data, dest in ((json.dumps({"parts": parts(static)}).encode(), path[:-4] + ".json"),
+                       (payload, path)):
+        fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, dest)
+        except OSError:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
     trim(d)
     return compiled, "miss"
 
@@ -216,6 +269,8 @@ def trim(d: str, max_bytes: int | None = None) -> list[str]:
             os.unlink(os.path.join(d, name))
         except OSError:
             continue
+        with contextlib.suppress(OSError):
+            os.unlink(os.path.join(d, name[:-4] + ".json"))
         total -= size
         removed.append(name)
     return removed

@@ -9,6 +9,7 @@ every CPU core (physics only, joint PD torques computed in numpy). An edge modul
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -101,6 +102,12 @@ def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1, prec
     return jax.jit(rollout, donate_argnums=0), init
 
 
+_REPORTER = None  # the CLI's progress.Reporter (compile stages), set by cmd_bench
+
+CPU_WALKERS = "4,16,32"  # default batch sizes on a CPU
+GPU_WALKERS = "1024,4096,16384,32768,65536"  # ... on a GPU
+
+
 def _aot(fn, *args, note=None, label=""):
     """Lower and compile ``fn`` for ``args`` ahead of time: the executable, timings and XLA bytes.
 
@@ -113,7 +120,8 @@ def _aot(fn, *args, note=None, label=""):
     lowered = fn.lower(*args)
     t1 = time.perf_counter()
     note(f"{label}: traced and lowered in {t1 - t0:.1f} s; compiling")
-    compiled = lowered.compile()
+    with (_REPORTER.stage(f"{label}: compiling") if _REPORTER is not None else contextlib.nullcontext()):
+        compiled = lowered.compile()
     t2 = time.perf_counter()
     nbytes = None
     try:
@@ -153,11 +161,11 @@ def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None) -> dict
     eng = engine_mod.Engine(cfg)
     params = eng.batch_params(cfg, walkers)
     ws = eng.init(params)
-    fn = eng.segment_fn(1, steps, 0)
-    t_end = jax.numpy.float32(1e9)
+    fn = eng.segment_fn(steps, 0)
+    t_end, decim = jax.numpy.int32(2**30), jax.numpy.int32(1)  # every tick live (the cond included)
     t0 = time.perf_counter()
-    fn_c, info = _aot(fn, params, ws, t_end, note=note, label=f"walker {walkers}")
-    ws, _ = fn_c(params, ws, t_end)
+    fn_c, info = _aot(fn, params, ws, t_end, decim, note=note, label=f"walker {walkers}")
+    ws, _ = fn_c(params, ws, t_end, decim)
     jax.block_until_ready(ws.tick)
     compile_s = time.perf_counter() - t0
     first_call_s = compile_s - info["lower_s"] - info["xla_compile_s"]
@@ -165,7 +173,7 @@ def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None) -> dict
     times = []
     for _ in range(repeats):
         t1 = time.perf_counter()
-        ws, _ = fn_c(params, ws, t_end)
+        ws, _ = fn_c(params, ws, t_end, decim)
         jax.block_until_ready(ws.tick)
         times.append(time.perf_counter() - t1)
     med = statistics.median(times)
@@ -367,8 +375,17 @@ def insert_rows(text: str, rows_md: str) -> str:
 
 def cmd_bench(a) -> int:
     """Entry of ``mjx-walk bench``."""
+    global _REPORTER
     from mjx_walk import cli
+    from mjx_walk.progress import Reporter
 
+    _REPORTER = Reporter(quiet=getattr(a, "quiet", False))
+    if a.walkers is None:
+        import jax
+
+        a.walkers = CPU_WALKERS if jax.default_backend() == "cpu" else GPU_WALKERS
+        print(f"mjx-walk bench: batch sizes {a.walkers} (the {jax.default_backend().upper()} default; "
+              f"--walkers to choose)", file=sys.stderr)
     try:
         walkers = [int(x) for x in a.walkers.split(",") if x.strip()]
     except ValueError:
@@ -409,7 +426,9 @@ def register(sub) -> None:
     b = sub.add_parser("bench", help="measure walker-steps/s of the whole walker and of physics alone")
     b.add_argument("config", nargs="?", default=None, help="TOML config (default: built-in defaults)")
     b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    b.add_argument("--walkers", default="1024,4096,16384,32768,65536", help="batch sizes, comma-separated")
+    b.add_argument("--walkers", default=None,
+                   help=f"batch sizes, comma-separated (default: {GPU_WALKERS} on a GPU, "
+                        f"{CPU_WALKERS} on a CPU)")
     b.add_argument("--steps", type=int, default=200, help="control ticks per timed call")
     b.add_argument("--repeats", type=int, default=5, help="timed calls (median reported)")
     b.add_argument("--physics-only", action="store_true", help="skip the whole-walker measurement")

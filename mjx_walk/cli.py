@@ -3,34 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-import logging
 import os
 import sys
 import time
 
 
-def _quiet_imports():
-    # MJX tries to import NVIDIA Warp at import time and logs when it is absent; not our concern.
-    logging.getLogger().setLevel(logging.ERROR)
-    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
-
-
 def xla_gpu_defaults() -> str:
-    """XLA flags for the GPU unless the user set them: the autotuner off (docs/benchmarks.md).
+    """XLA flags for the GPU unless the user set them (``mjx_walk.runtime.xla_gpu_defaults``)."""
+    from mjx_walk import runtime
 
-    With XLA's default autotuning, compiling a rollout on an H100 took minutes for some programs
-    (physics only at 32 768 walkers, twice; the ls_iterations = 2 walker) and ~10 s with
-    ``--xla_gpu_autotune_level=0``, at the same speed within 1 %. Set
-    ``XLA_FLAGS=--xla_gpu_autotune_level=4`` to get XLA's default back. No effect on CPUs.
-    """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_gpu_autotune_level" not in flags:
-        flags = (flags + " --xla_gpu_autotune_level=0").strip()
-        os.environ["XLA_FLAGS"] = flags
-    return flags
-
-
+    return runtime.xla_gpu_defaults()
 
 
 class UsageError(Exception):
@@ -46,18 +30,32 @@ def _load_config(path, sets):
         raise UsageError(f"config error: {e}") from None
 
 
-def _progress(sim_t, total, wall):
-    rate = sim_t / max(wall, 1e-9)
-    left = (total - sim_t) / max(rate, 1e-9)
-    print(f"\r  simulated {sim_t:7.1f}/{total:.1f} s  ({rate:5.2f} sim-s/s, {left:5.0f} s left)",
-          end="", file=sys.stderr, flush=True)
-    if sim_t >= total:
-        print(file=sys.stderr)
+def json_safe(v):
+    """``v`` with NaN and infinities as ``None`` (standard JSON: null) and numpy scalars as Python."""
+    if isinstance(v, dict):
+        return {k: json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_safe(x) for x in v]
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
+        v = v.item()
+    if isinstance(v, float) and (v != v or v in (float("inf"), float("-inf"))):
+        return None
+    return v
+
+
+def write_json(path: str, obj) -> None:
+    """Standard JSON (null for NaN), written to a temporary name and renamed."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(json_safe(obj), f, indent=1, allow_nan=False, default=str)
+    os.replace(tmp, path)
 
 
 def format_table(rows: list[dict], cols: list[str]) -> str:
     """Plain-text table of selected columns."""
     def fmt(v):
+        if v is None:
+            return "-"
         if isinstance(v, bool):
             return "yes" if v else "no"
         if isinstance(v, float):
@@ -77,10 +75,22 @@ SUMMARY_COLS = ["walker", "fell", "t_fall", "distance", "steps", "speed_err_mean
                 "ssp_toe_share", "cost_of_transport"]
 
 
+def _reporter(a):
+    from mjx_walk.progress import Reporter
+
+    return Reporter(quiet=getattr(a, "quiet", False))
+
+
+def compile_note(eng) -> str:
+    """How the rollout program was obtained in this process: compiled, loaded, or already in memory."""
+    how = eng.exec_cache.get("segment")
+    return {"hit": "loaded from the program store", "miss": "compiled (now stored)",
+            "off": "compiled (program store off)", "unstored": "compiled (via JAX's cache)",
+            "unsupported": "compiled (cannot be stored)"}.get(how, "compiled")
+
+
 def cmd_run(a) -> int:
     """Run a scenario and print/save per-walker metrics."""
-    from mjx_walk import configio
-
     sets = list(a.set)
     if a.walkers is not None:
         sets.append(f"scenario.walkers={a.walkers}")
@@ -88,50 +98,74 @@ def cmd_run(a) -> int:
         sets.append(f"scenario.duration={a.duration}")
     if a.record is not None:
         sets.append(f"output.record={a.record}")
-    cfg = _load_config(a.config, sets)
-    from mjx_walk import engine
+    ui = _reporter(a)
+    with ui.stage("starting (importing JAX and MuJoCo)"):
+        cfg = _load_config(a.config, sets)
+        from mjx_walk import configio, engine
 
-    engine.enable_compilation_cache()
-    import jax
+        engine.enable_compilation_cache()
+        import jax
 
-    eng = engine.Engine(cfg)
-    params = eng.batch_params(cfg)
+    sc = cfg.scenario
+    if sc.steady_window_start >= sc.duration:
+        ui.line(f"warning: the steady window starts at {sc.steady_window_start:g} s, at or after the end "
+                f"of this {sc.duration:g} s run: the speed-error and step metrics will be empty "
+                f"(set scenario.steady_start, or a longer --duration)")
     record = cfg.output.record or (1 if a.figure else 0)
     record_hz = cfg.output.record_hz
     if a.figure and not any(x.startswith("output.record_hz") for x in sets):
         record_hz = max(record_hz, 250.0)  # Fig. 7e needs a few frames inside each double support
-    print(f"mjx-walk run: {cfg.scenario.walkers} walker(s), {cfg.scenario.duration:g} s simulated, "
-          f"dt {cfg.sim.timestep * 1e3:g} ms, control {1 / cfg.sim.control_dt:g} Hz, "
-          f"device {jax.devices()[0].platform}", file=sys.stderr)
-    res = eng.run(params, cfg.scenario.duration, record=record, record_hz=record_hz,
-                  progress=_progress if cfg.scenario.duration >= 5 else None)
-    steps = res.ticks * cfg.scenario.walkers
+    ui.line(f"mjx-walk run: {sc.walkers} walker(s), {sc.duration:g} s simulated, "
+            f"dt {cfg.sim.timestep * 1e3:g} ms, control {1 / cfg.sim.control_dt:g} Hz, "
+            f"device {jax.devices()[0].platform}")
+    with ui.stage("building the model"):
+        eng = engine.Engine(cfg)
+        params = eng.batch_params(cfg)
+    out = a.out or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
+    bar = ui.rollout()
+    interrupted = False
+    try:
+        res = eng.run(params, sc.duration, record=record, record_hz=record_hz, progress=bar,
+                      stage=ui.stage)
+    except engine.Interrupted as e:
+        bar.close()
+        if e.result is None:
+            raise KeyboardInterrupt from None
+        res, interrupted = e.result, True
+    bar.close()
+    t_done = res.ticks * cfg.sim.control_dt
+    steps = res.ticks * sc.walkers
     print(format_table(res.rows, SUMMARY_COLS))
     n_fell = sum(r["fell"] for r in res.rows)
-    print(f"\n{cfg.scenario.walkers - n_fell}/{cfg.scenario.walkers} walkers standing after "
-          f"{cfg.scenario.duration:g} s; "
-          f"{'load' if eng.exec_cache.get('segment') == 'hit' else 'compile'}+first {res.compile_s:.1f} s, "
+    print(f"\n{sc.walkers - n_fell}/{sc.walkers} walkers standing after {t_done:g} s"
+          f"{' (interrupted)' if interrupted else ''}; "
+          f"rollout {compile_note(eng)}: {res.compile_s:.1f} s, "
           f"total {res.wall_s:.1f} s, "
           f"{steps / max(res.wall_s - res.compile_s, 1e-9):,.0f} walker-ticks/s")
-    out = a.out or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
+    missing = {r["missing"] for r in res.rows if r.get("missing")}
+    for m in sorted(missing):
+        print(f"not computed: {m}")
     os.makedirs(out, exist_ok=True)
     meta = {"config": configio.to_dict(cfg), "config_path": a.config, "overrides": sets,
             "walkers": res.rows, "wall_s": res.wall_s, "compile_s": res.compile_s,
-            "ticks": res.ticks, "device": str(jax.devices()[0])}
-    with open(os.path.join(out, "metrics.json.tmp"), "w") as f:
-        json.dump(meta, f, indent=1, default=float)
-    os.replace(os.path.join(out, "metrics.json.tmp"), os.path.join(out, "metrics.json"))
+            "program": eng.exec_cache.get("segment"), "ticks": res.ticks, "simulated_s": t_done,
+            "interrupted": interrupted, "device": str(jax.devices()[0])}
+    write_json(os.path.join(out, "metrics.json"), meta)
     if res.frames is not None:
         import numpy as np
 
         np.savez_compressed(os.path.join(out, "trajectory.npz"),
                             **{k: v for k, v in _flatten(res.frames).items()})
-    if a.figure:
+    if a.figure and not interrupted:
         from mjx_walk import report
 
         report.fig7(res.frames, cfg, a.figure)
         print(f"figure: {a.figure}")
     print(f"wrote {os.path.join(out, 'metrics.json')}")
+    if interrupted:
+        print(f"mjx-walk: interrupted at {t_done:g} s simulated; the metrics so far are in {out}",
+              file=sys.stderr)
+        return 130
     return 0
 
 
@@ -169,7 +203,12 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``mjx-walk`` argument parser."""
     p = argparse.ArgumentParser(prog="mjx-walk", description=(
         "GPU-batched experiments with the ground-push humanoid walking controller (MuJoCo MJX)."))
-    sub = p.add_subparsers(dest="cmd", required=True)
+    p.add_argument("--version", action="store_true", help="print the versions and exit")
+    p.add_argument("--verbose", action="store_true",
+                   help="print native log lines (XLA's compile messages) instead of keeping them "
+                        "under <cache root>/logs")
+    p.add_argument("--quiet", action="store_true", help="no progress or stage lines on stderr")
+    sub = p.add_subparsers(dest="cmd")
 
     def common(sp, config_required=True):
         if config_required:
@@ -204,15 +243,55 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         mod.register(sub)
+    for sp in sub.choices.values():  # also accepted after the subcommand
+        sp.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
+                        help="print native log lines (XLA's compile messages)")
+        sp.add_argument("--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress or stage lines on stderr")
     return p
 
 
+def _version() -> str:
+    import importlib.metadata as md
+
+    import mjx_walk
+
+    parts = [f"mjx_walk {mjx_walk.__version__}"]
+    for dist in ("mujoco", "mujoco-mjx", "jax", "jaxlib"):
+        try:
+            parts.append(f"{dist} {md.version(dist)}")
+        except md.PackageNotFoundError:
+            parts.append(f"{dist} (not installed)")
+    return ", ".join(parts)
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``mjx-walk`` console script."""
-    _quiet_imports()
-    xla_gpu_defaults()  # before JAX starts its backend
+    """Entry point of the ``mjx-walk`` console script.
+
+    Called without ``argv`` (the console script, ``python -m mjx_walk``), native log lines
+    (XLA's slow-compile banner, absl warnings) go to a file under ``<cache root>/logs`` unless
+    ``--verbose``; Ctrl-C anywhere prints one line and exits with status 130.
+    """
+    from mjx_walk import runtime
+
+    runtime.quiet_python_logs()
+    runtime.xla_gpu_defaults()  # before JAX starts its backend
     parser = build_parser()
     a = parser.parse_args(argv)
+    if a.version:
+        print(_version())
+        return 0
+    if a.cmd is None:
+        parser.print_usage(sys.stderr)
+        print("mjx-walk: a subcommand is required (run, model, sweep, report, view, bench)", file=sys.stderr)
+        return 2
+    log = None
+    if argv is None and not a.verbose:
+        try:
+            log = runtime.native_log_path()
+            runtime.divert_native_stderr(log)
+        except OSError:
+            log = None
     if getattr(a, "config", None) and not os.path.exists(a.config):
         print(f"mjx-walk: config file not found: {a.config}", file=sys.stderr)
         return 2
@@ -224,6 +303,13 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"mjx-walk: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("\nmjx-walk: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
+    finally:
+        if log and os.path.exists(log) and os.path.getsize(log) == 0:
+            with contextlib.suppress(OSError):
+                os.unlink(log)
 
 
 if __name__ == "__main__":

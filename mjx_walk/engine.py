@@ -8,10 +8,10 @@ never reads values inside a segment.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import math
-import os
 import time
 from typing import Callable, Sequence
 
@@ -19,7 +19,10 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+from mjx_walk.runtime import quiet_stdout
+
+with quiet_stdout():  # "Failed to import warp": not needed, MJX's JAX implementation is used
+    from mujoco import mjx
 from mjx_walk.tree import pytree
 
 from mjx_walk import aot, metrics, robot, xla_cpu
@@ -30,18 +33,27 @@ from mjx_walk.control.state import SSP_HEEL, SSP_TOE, STAND, ControllerState, in
 from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
 
 MAX_KNOTS = 16  # speed-profile knots per walker (padded)
+SEGMENT_S = 1.0  # simulated seconds per compiled segment (the host loop reports progress between them)
 
 
-def enable_compilation_cache(path: str | None = None) -> str:
-    """Turn on JAX's persistent compilation cache (default under the user's cache directory)."""
-    path = path or os.environ.get("MJX_WALK_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "mjx_walk", "jax")
-    os.makedirs(path, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
-    aot.set_dir(path.rstrip("/") + "-exec")  # whole executables beside it (mjx_walk.aot)
-    return path
+def batch_bucket(n: int) -> int:
+    """The batch size a run of ``n`` walkers is padded to: the next power of two."""
+    return 1 << max(0, int(n) - 1).bit_length()
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during :meth:`Engine.run`; ``result`` holds the walkers' metrics up to then."""
+
+    def __init__(self, result: "RunResult"):
+        super().__init__()
+        self.result = result
+
+
+def enable_compilation_cache(root: str | None = None) -> str:
+    """Turn on the compilation caches under one root (``mjx_walk.runtime.enable_compilation_cache``)."""
+    from mjx_walk import runtime
+
+    return runtime.enable_compilation_cache(root)
 
 
 @pytree
@@ -138,6 +150,7 @@ class Engine:
         self.idx: RobotIndex = build_index(self.mj_model)
         self.ctrl_dt = cfg.sim.control_dt
         self.substeps = cfg.sim.substeps
+        self.segment_ticks = max(1, int(round(SEGMENT_S / self.ctrl_dt)))
         self.planar = cfg.sim.planar
         self._segment_cache = {}
         self._compiled = {}
@@ -226,7 +239,7 @@ class Engine:
         return WalkerState(data=d, ctrl=cst, acc=metrics.init_acc(s.torso_com[1]),
                            tick=jnp.asarray(0, jnp.int32))
 
-    def _tick(self, p: WalkerParams, ws: WalkerState, t_end) -> tuple[WalkerState, tuple]:
+    def _tick(self, p: WalkerParams, ws: WalkerState) -> tuple[WalkerState, tuple]:
         d = ws.data
         t = ws.tick.astype(jnp.float32) * self.ctrl_dt
         s = read_sensors(self.idx, self.mx, d)
@@ -248,13 +261,13 @@ class Engine:
         ssp = (cst.phase == SSP_HEEL) | (cst.phase == SSP_TOE)
         f_on = p.ctrl.f_liftoff
         acc = metrics.update_acc(
-            ws.acc, t=t, dt=self.ctrl_dt, tick=ws.tick, new_step=cst.new_step & (t < t_end),
+            ws.acc, t=t, dt=self.ctrl_dt, tick=ws.tick, new_step=cst.new_step,
             v_step=cst.v_avg, vd_step=cst.vd_step,
             step_len=cst.step_length, capped=cst.cap_active, pushing=out.f_des > 0,
             push_err=out.push_dir_err, push_measured=out.push_loaded, f_lead=out.f_lead, power=power, y=s.torso_com[1],
-            fallen=fallen & (t < t_end), finite=finite, steady_start=p.steady_start,
+            fallen=fallen, finite=finite, steady_start=p.steady_start,
             push_end=cst.push_end, push_cause=cst.push_cause, push_time=cst.push_time,
-            f_push=out.f_push_actual, f_cmd=out.f_des, ssp=ssp & (t < t_end),
+            f_push=out.f_push_actual, f_cmd=out.f_des, ssp=ssp,
             heel_on=s.heel_force[lead] > f_on, toe_on=s.toe_force[lead] > f_on,
             heel_toe=(ws.ctrl.phase == SSP_HEEL) & (cst.phase == SSP_TOE), leg_gap=s.leg_gap,
             v=s.torso_com_vel[1])
@@ -286,87 +299,147 @@ class Engine:
         ckey = ("init", n)
         if ckey not in self._compiled:
             self._compiled[ckey], self.exec_cache["init"] = aot.compile_cached(
-                self._segment_cache["init"], (params,), self._static + ckey)
+                self._segment_cache["init"], (params,), self._static_key("init", n, 0))
         return self._compiled[ckey](params)
 
-    def segment_fn(self, frames: int, decim: int, record: int) -> Callable:
-        """The jitted segment: ``frames * decim`` ticks for a batch; records ``record`` walkers."""
-        key = (frames, decim, record)
+    def segment_fn(self, ticks: int, record: int) -> Callable:
+        """The jitted segment: ``ticks`` control ticks for a batch, recording ``record`` walkers.
+
+        ``fn(params, ws, n_ticks, decim) -> (ws, frames)``. Ticks at or past ``n_ticks`` (the
+        run's length, traced) leave the state as it is (one ``lax.cond`` on the batch's shared
+        tick counter), so the duration is data and one program serves every run length. With
+        ``record > 0`` a frame of the first ``record`` walkers is written after every ``decim``-th
+        tick (traced) into a buffer of ``ticks + 1`` frames; the host keeps the filled ones.
+        """
+        key = (ticks, record)
         if key in self._segment_cache:
             return self._segment_cache[key]
-        tick_b = jax.vmap(self._tick, in_axes=(0, 0, None))
+        tick_b = jax.vmap(self._tick)
         frame_b = jax.vmap(self._frame)
-
         prec = self.cfg.sim.matmul_precision
+        unroll = self.cfg.sim.scan_unroll
 
-        def segment(params, ws, t_end):
-            def inner(ws, _):
-                ws, aux = tick_b(params, ws, t_end)
+        def segment(params, ws, n_ticks, decim):
+            if record == 0:
+                def body(ws, _):
+                    ws = jax.lax.cond(ws.tick[0] < n_ticks, lambda w: tick_b(params, w)[0], lambda w: w, ws)
+                    return ws, None
+
+                with jax.default_matmul_precision(prec):  # every dot of the rollout, at trace time
+                    ws, _ = jax.lax.scan(body, ws, None, length=ticks, unroll=unroll)
                 return ws, None
 
-            def outer(ws, _):
-                ws, _ = (jax.lax.scan(inner, ws, None, length=decim - 1, unroll=self.cfg.sim.scan_unroll)
-                         if decim > 1 else (ws, None))
-                ws, (s, out, v_t) = tick_b(params, ws, t_end)
-                if record == 0:
-                    return ws, None
-                sel = lambda x: x[:record]
-                fr = frame_b(jax.tree.map(sel, ws), jax.tree.map(sel, s), jax.tree.map(sel, out),
-                             v_t[:record])
-                return ws, fr
+            sel = lambda x: x[:record]
+            fr0 = jax.eval_shape(lambda w: frame_b(*jax.tree.map(sel, (w, *tick_b(params, w)[1]))), ws)
+            buf0 = jax.tree.map(lambda x: jnp.zeros((ticks + 1,) + x.shape, x.dtype), fr0)
 
-            with jax.default_matmul_precision(prec):  # every dot of the rollout, at trace time
-                return jax.lax.scan(outer, ws, None, length=frames)
+            def live(carry):
+                ws, buf, j = carry
+                ws, (s, out, v_t) = tick_b(params, ws)
+                fr = frame_b(*jax.tree.map(sel, (ws, s, out, v_t)))
+                buf = jax.tree.map(lambda b, f: jax.lax.dynamic_update_index_in_dim(b, f, j, 0), buf, fr)
+                j = j + (ws.tick[0] % decim == 0).astype(jnp.int32)  # keep this slot on frame ticks
+                return ws, buf, j
+
+            def body(carry, _):
+                return jax.lax.cond(carry[0].tick[0] < n_ticks, live, lambda c: c, carry), None
+
+            with jax.default_matmul_precision(prec):
+                (ws, buf, _), _ = jax.lax.scan(body, (ws, buf0, jnp.int32(0)), None, length=ticks,
+                                               unroll=unroll)
+            return ws, buf
 
         fn = jax.jit(segment, donate_argnums=(1,))
         self._segment_cache[key] = fn
         return fn
 
+    def _static_key(self, program: str, walkers: int, record: int) -> dict:
+        """What a stored program depends on besides code, versions and device (mjx_walk.aot)."""
+        return {"model": self._static[0], "robot": self._static[1], "sim": self._static[2],
+                "program": program, "walkers": walkers, "recorded walkers": record}
+
+    def prepare(self, params: WalkerParams, record: int = 0, stage=None) -> WalkerState:
+        """Initial states, with the init and segment programs compiled or loaded (``stage``: UI hook)."""
+        n = int(jax.tree.leaves(params)[0].shape[0])
+        ckey = (self.segment_ticks, record, n)
+        todo = ckey not in self._compiled
+        if todo and stage is not None:
+            why = aot.miss_reason(self._static_key("segment", n, record))
+            label = ("loading the compiled rollout from the cache" if why is None else
+                     f"compiling the rollout (first run of this shape: {why}; cached for next time)")
+            ctx = stage(label)
+        else:
+            ctx = contextlib.nullcontext()
+        with ctx:
+            ws = self.init(params)
+            if todo:
+                fn = self.segment_fn(self.segment_ticks, record)
+                args = (params, ws, jnp.int32(0), jnp.int32(1))
+                self._compiled[ckey], self.exec_cache["segment"] = aot.compile_cached(
+                    fn, args, self._static_key("segment", n, record))
+                self.compile_count += 1
+                self.loaded_count += self.exec_cache["segment"] == "hit"
+        return ws
+
     def run(self, params: WalkerParams, duration: float, record: int = 0, record_hz: float = 60.0,
-            segment_s: float = 10.0, progress: Callable[[float, float, float], None] | None = None
-            ) -> RunResult:
-        """Roll out a batch for ``duration`` seconds; ``progress(sim_t, duration, wall_s)`` between segments."""
+            progress: Callable[[float, float, float], None] | None = None, stage=None,
+            pad: bool = True) -> RunResult:
+        """Roll out a batch for ``duration`` seconds.
+
+        ``progress(sim_t, duration, wall_s)`` is called after each segment (``wall_s`` counts
+        from the end of compilation); ``stage(text)`` returns a context manager around the
+        compilation (a UI hook; not called when the program is already in memory). With ``pad``
+        the batch is padded to the next power of two (``batch_bucket``) so that nearby batch
+        sizes share one program; the padding walkers are dropped from the result. Ctrl-C between
+        segments raises :class:`Interrupted` carrying the result so far.
+        """
         n_walkers = int(jax.tree.leaves(params)[0].shape[0])
         if record > n_walkers:
             raise ValueError(f"record={record} exceeds the batch of {n_walkers} walkers")
+        n_pad = batch_bucket(n_walkers) if pad else n_walkers
+        if n_pad > n_walkers:
+            params = jax.tree.map(
+                lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (n_pad - n_walkers,) + x.shape[1:])]),
+                params)
+        rec = min(batch_bucket(record), n_pad) if record else 0
         n_ticks = max(1, int(round(duration / self.ctrl_dt)))
         decim = max(1, int(round(1.0 / (record_hz * self.ctrl_dt)))) if record else 1
-        if not record:
-            decim = min(n_ticks, 100)
-        seg_max = max(decim, int(round(segment_s / self.ctrl_dt)))
-        n_seg = math.ceil(n_ticks / seg_max)
-        frames = math.ceil(math.ceil(n_ticks / n_seg) / decim)
         t0 = time.perf_counter()
-        ws = self.init(params)
-        fn = self.segment_fn(frames, decim, record)
-        t_end = jnp.float32(n_ticks * self.ctrl_dt)
-        ckey = (frames, decim, record, n_walkers)
-        compiled = self._compiled.get(ckey)
-        if compiled is None:
-            compiled, self.exec_cache["segment"] = aot.compile_cached(
-                fn, (params, ws, t_end), self._static + ckey)
-            self._compiled[ckey] = compiled
-            self.compile_count += 1
-            self.loaded_count += self.exec_cache["segment"] == "hit"
+        ws = self.prepare(params, rec, stage)
+        compiled = self._compiled[(self.segment_ticks, rec, n_pad)]
         compile_s = time.perf_counter() - t0
+        n_seg = math.ceil(n_ticks / self.segment_ticks)
+        nt, dc = jnp.int32(n_ticks), jnp.int32(decim)
         out_frames = []
         done = 0
-        for _ in range(n_seg):
-            ws, fr = compiled(params, ws, t_end)
-            done += frames * decim
-            if record:
-                out_frames.append(fr)
-            if progress is not None:
-                jax.block_until_ready(ws.tick)
-                progress(min(done, n_ticks) * self.ctrl_dt, n_ticks * self.ctrl_dt,
-                         time.perf_counter() - t0)
-        jax.block_until_ready(ws.tick)
+        if progress is not None:
+            progress(0.0, n_ticks * self.ctrl_dt, 0.0)
+        try:
+            for _ in range(n_seg):
+                ws, fr = compiled(params, ws, nt, dc)
+                c0, done = done, min(done + self.segment_ticks, n_ticks)
+                if record:
+                    k = done // decim - c0 // decim  # frame ticks in (c0, done]
+                    out_frames.append(jax.tree.map(lambda x: np.asarray(x[:k, :record]), fr))
+                if progress is not None:
+                    jax.block_until_ready(ws.tick)
+                    progress(done * self.ctrl_dt, n_ticks * self.ctrl_dt, time.perf_counter() - t0 - compile_s)
+            jax.block_until_ready(ws.tick)
+        except KeyboardInterrupt:
+            try:  # the state of the last finished segment (None if Ctrl-C hit a call in flight)
+                partial = self._result(params, ws, out_frames, record, n_walkers, t0, compile_s, done)
+            except Exception:
+                partial = None
+            raise Interrupted(partial) from None
+        return self._result(params, ws, out_frames, record, n_walkers, t0, compile_s, n_ticks)
+
+    def _result(self, params, ws, out_frames, record, n_walkers, t0, compile_s, ticks) -> RunResult:
         wall = time.perf_counter() - t0
+        ws = jax.tree.map(lambda x: x[:n_walkers], ws)
         frames_all = None
-        if record:
-            frames_all = jax.tree.map(lambda *xs: np.concatenate([np.asarray(x) for x in xs]), *out_frames)
-            keep = frames_all.t <= n_ticks * self.ctrl_dt + 1e-6
-            frames_all = jax.tree.map(lambda x: x[keep[:, 0]], frames_all)
-        rows = metrics.summarize(ws.acc, self.idx.total_mass, self.ctrl_dt)
+        if record and out_frames:
+            frames_all = jax.tree.map(lambda *xs: np.concatenate(xs), *out_frames)
+        rows = metrics.summarize(ws.acc, self.idx.total_mass, self.ctrl_dt,
+                                 np.asarray(params.steady_start)[:n_walkers], ticks * self.ctrl_dt)
         return RunResult(state=ws, frames=frames_all, rows=rows, wall_s=wall, compile_s=compile_s,
-                         ticks=n_ticks)
+                         ticks=ticks)

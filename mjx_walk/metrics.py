@@ -133,10 +133,18 @@ def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len
     )
 
 
-def summarize(acc, total_mass: float, dt: float) -> list[dict]:
-    """Per-walker summary dicts from (batched) accumulators, on the host."""
+def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float | None = None
+              ) -> list[dict]:
+    """Per-walker summary dicts from (batched) accumulators, on the host.
+
+    A metric that cannot be computed is NaN (null in JSON and Parquet) and the row's ``missing``
+    says why, group by group (empty when everything was computed); ``t_fall`` is ``None`` for a
+    walker that did not fall. ``steady_start`` (s, per walker or one value) and ``t_end`` (s)
+    let the reasons name the steady window.
+    """
     a = jax.tree.map(np.asarray, acc)
     n = a.fell.shape[0]
+    ss = np.broadcast_to(np.asarray(steady_start if steady_start is not None else np.nan, float), (n,))
     rows = []
     for i in range(n):
         ns = int(a.n_steady[i])
@@ -153,7 +161,7 @@ def summarize(acc, total_mass: float, dt: float) -> list[dict]:
         rows.append({
             "walker": i,
             "fell": bool(a.fell[i]),
-            "t_fall": float(a.t_fall[i]),
+            "t_fall": float(a.t_fall[i]) if bool(a.fell[i]) else None,
             "diverged": bool(a.diverged[i]),
             "time": float(a.t[i]),
             "distance": dist,
@@ -189,4 +197,35 @@ def summarize(acc, total_mass: float, dt: float) -> list[dict]:
             "speed_1s_min": float(a.v_avg_min[i]) if mband else float("nan"),
             "speed_1s_max": float(a.v_avg_max[i]) if mband else float("nan"),
         })
+        rows[-1]["missing"] = _missing(rows[-1], float(ss[i]), t_end)
     return rows
+
+
+def _missing(r: dict, steady_start: float, t_end: float | None) -> str:
+    """Why the row's empty metrics are empty, as ``"group: reason; ..."`` ("" if none is)."""
+    def window() -> str:
+        if t_end is not None and steady_start == steady_start and steady_start >= t_end - 1e-9:
+            return (f"the steady window starts at {steady_start:g} s, at or after the end of the "
+                    f"run ({t_end:g} s)")
+        if r["fell"] and steady_start == steady_start and r["t_fall"] < steady_start:
+            return f"fell at {r['t_fall']:.2f} s, before the steady window (from {steady_start:g} s)"
+        return "no step completed in the steady window"
+
+    nan = lambda k: r[k] != r[k]
+    out = []
+    if nan("speed_err_mean"):
+        out.append(f"speed_err_*, speed_max/min, step_length_*: {window()}")
+    if nan("speed_inst_min") or nan("speed_1s_min"):
+        out.append("speed_inst_*, speed_1s_*: " + (window() if nan("speed_inst_min") else
+                                                     "less than 1 s of the steady window walked"))
+    if nan("push_dir_err_mean_deg"):
+        out.append("push_dir_err_*: no tick pushed with the trailing foot loaded")
+    if nan("push_timer_share"):
+        out.append("push_timer_share, push_time_mean: no push ended")
+    if nan("push_impulse_ratio"):
+        out.append("push_impulse_ratio: no push force was commanded")
+    if nan("ssp_heel_share"):
+        out.append("ssp_*_share: no single support")
+    if nan("cost_of_transport"):
+        out.append("cost_of_transport: walked under 5 cm")
+    return "; ".join(out)

@@ -15,7 +15,11 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+
+from mjx_walk.runtime import quiet_stdout
+
+with quiet_stdout():  # "Failed to import warp" (MJX's JAX implementation is used)
+    from mujoco import mjx
 from mjx_walk.tree import pytree
 
 from mjx_walk.robot import SIDES, joint_names

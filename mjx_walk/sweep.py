@@ -34,16 +34,16 @@ import itertools
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 import tomllib
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import Any, Callable
 
 import numpy as np
 
 from mjx_walk import configio
+from mjx_walk.provenance import git_revision, versions  # noqa: F401  (re-exported)
 from mjx_walk.config import Config
 
 FORMAT = "mjx_walk.sweep/1"
@@ -554,8 +554,11 @@ def rows_table(spec: Spec, walkers: list[Walker], rows: list[dict], chunk: int):
         if k in cols:
             raise SweepError(f"metric {k!r} collides with a column name")
         v0 = rows[0][k]
-        typ = pa.bool_() if isinstance(v0, bool) else pa.int64() if isinstance(v0, int) else pa.float64()
-        cols[k] = [r[k] for r in rows]
+        typ = (pa.bool_() if isinstance(v0, bool) else pa.int64() if isinstance(v0, int)
+               else pa.string() if isinstance(v0, str) else pa.float64())
+        # a metric that could not be computed (NaN) or does not apply (None) is a null
+        cols[k] = [None if v is None or (isinstance(v, float) and v != v) else v
+                   for v in (r[k] for r in rows)]
         fields.append(pa.field(k, typ))
     schema = pa.schema(fields)
     return pa.Table.from_pydict(cols, schema=schema)
@@ -573,42 +576,6 @@ def read_rows(out_dir: str | os.PathLike):
 
 
 # --------------------------------------------------------------------------- provenance
-
-
-def versions() -> dict:
-    import importlib.metadata as md
-    import platform
-
-    out = {"python": platform.python_version()}
-    for mod, dist in (("mujoco", "mujoco"), ("mjx", "mujoco-mjx"), ("jax", "jax"),
-                      ("jaxlib", "jaxlib"), ("numpy", "numpy"), ("pyarrow", "pyarrow"),
-                      ("mjx_walk", "mjx_walk")):
-        try:
-            out[mod] = md.version(dist)
-        except md.PackageNotFoundError:
-            out[mod] = None
-    if out["mjx_walk"] is None:  # run from a source tree (PYTHONPATH), not installed
-        import mjx_walk
-
-        out["mjx_walk"] = mjx_walk.__version__
-    return out
-
-
-def git_revision() -> dict:
-    here = Path(__file__).resolve().parent
-    info: dict = {"revision": None, "dirty": None}
-    try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
-                             timeout=10)
-        if rev.returncode == 0:
-            info["revision"] = rev.stdout.strip()
-            st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                                capture_output=True, text=True, timeout=10)
-            if st.returncode == 0:
-                info["dirty"] = bool(st.stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return info
 
 
 def _now() -> str:
@@ -693,42 +660,6 @@ def chunk_params(eng, spec: Spec, walkers: list[Walker], batch: int):
     return eng.stack(plist)
 
 
-class Progress:
-    """Progress line on a stream: walkers done, walker-steps per second, time left."""
-
-    def __init__(self, stream: TextIO | None, total: int, ticks: int):
-        self.stream, self.total, self.ticks = stream, total, ticks
-        self.tty = bool(stream is not None and hasattr(stream, "isatty") and stream.isatty())
-        self.run_s = 0.0  # running time of finished chunks (compile excluded)
-        self.steps_run = 0
-
-    def line(self, done: int, extra: str = "", final: bool = False, always: bool = False) -> None:
-        """Redraw the line (a terminal); elsewhere print only ``always`` / ``final`` lines."""
-        if self.stream is None:
-            return
-        rate = self.steps_run / self.run_s if self.run_s > 0 else float("nan")
-        left = (self.total - done) * self.ticks / rate if rate == rate and rate > 0 else float("nan")
-        txt = f"  walkers {done}/{self.total}"
-        if rate == rate:
-            txt += f"  {rate:,.0f} walker-steps/s  {_fmt_s(left)} left"
-        if extra:
-            txt += f"  {extra}"
-        if self.tty:
-            print("\r" + txt.ljust(78), end="\n" if final else "", file=self.stream, flush=True)
-        elif always:
-            print(txt, file=self.stream, flush=True)
-
-
-def _fmt_s(s: float) -> str:
-    if s != s:
-        return "?"
-    if s < 120:
-        return f"{s:.0f} s"
-    if s < 7200:
-        return f"{s / 60:.1f} min"
-    return f"{s / 3600:.1f} h"
-
-
 def _check_dir(out: Path, spec: Spec, digest: str, batch: int | None) -> tuple[dict | None, int]:
     """The existing manifest (None for a fresh directory) and the chunk size to use."""
     mpath = out / "manifest.json"
@@ -759,9 +690,12 @@ def _check_dir(out: Path, spec: Spec, digest: str, batch: int | None) -> tuple[d
 
 
 def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
-              resume: bool = False, engine=None, progress: TextIO | None = None,
+              resume: bool = False, engine=None, progress=None,
               on_chunk: Callable[[int], None] | None = None) -> SweepResult:
     """Run (or resume) ``spec`` into ``out_dir``; finished chunks are skipped.
+
+    ``progress``: a :class:`mjx_walk.progress.Reporter` (or a stream to draw one on; ``None``:
+    silent) for the compile stage and the walkers' bar.
 
     Raises :class:`SweepError` when ``out_dir`` holds another sweep or a different chunk size.
     ``engine``: an :class:`~mjx_walk.engine.Engine` for the spec's robot/sim (built if None).
@@ -787,7 +721,6 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
                 stale.unlink()
         n_chunks = math.ceil(n / batch)
         walkers = spec.walkers()
-        ticks = max(1, int(round(spec.duration / spec.base.sim.control_dt)))
         todo = []
         skipped = []
         for k in range(n_chunks):
@@ -810,53 +743,57 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
             man["sessions"].append(session)
         write_json_atomic(mpath, man)
 
-        prog = Progress(progress, n, ticks)
+        from mjx_walk.progress import Reporter
+
+        rep = progress if isinstance(progress, Reporter) else Reporter(progress, quiet=progress is None)
         done = sum(min((k + 1) * batch, n) - k * batch for k in skipped)
+        bar = rep.bar("sweep", n, "walkers")
         compile0 = None
         eng = engine
         if todo:
             if eng is None:
                 from mjx_walk.engine import Engine
 
-                prog.line(done, "building model")
-                eng = Engine(spec.base)
+                with rep.stage("building the model"):
+                    eng = Engine(spec.base)
             elif (eng.cfg.robot != spec.base.robot) or (eng.cfg.sim != spec.base.sim):
                 raise SweepError("the given engine was built for another robot/sim config")
             compile0, loaded0 = eng.compile_count, eng.loaded_count
-        for k in todo:
-            ws = walkers[k * batch:(k + 1) * batch]
-            params = chunk_params(eng, spec, ws, batch)
-            c_before = eng.compile_count
-            label = f"chunk {k + 1}/{n_chunks}"
-            prog.line(done, label + (" (compiling)" if k == todo[0] else ""))
+        try:
+            for k in todo:
+                ws = walkers[k * batch:(k + 1) * batch]
+                params = chunk_params(eng, spec, ws, batch)
+                c_before = eng.compile_count
+                label = f"chunk {k + 1}/{n_chunks}"
 
-            def cb(sim_t, total, wall, _label=label, _done=done):
-                prog.line(_done, f"{_label}: {sim_t:.1f}/{total:.1f} s simulated")
+                def cb(sim_t, total, wall, _label=label, _done=done, _n=len(ws)):
+                    bar.update(_done + _n * sim_t / max(total, 1e-9), f"{_label}: {sim_t:.1f}/{total:.1f} s")
 
-            res = eng.run(params, spec.duration, record=0, progress=cb if spec.duration >= 5 else None)
-            rows = res.rows[:len(ws)]  # padded walkers dropped
-            write_parquet_atomic(rows_table(spec, ws, rows, k), chunk_path(out, k))
-            compiled_now = eng.compile_count > c_before
-            run_s = res.wall_s - (res.compile_s if compiled_now else 0.0)
-            prog.run_s += max(run_s, 1e-9)
-            prog.steps_run += len(ws) * res.ticks
-            done += len(ws)
-            man["chunk_timings"][f"{k:05d}"] = {
-                "walkers": len(ws), "padded": batch - len(ws), "wall_s": res.wall_s,
-                "compile_s": res.compile_s if compiled_now else 0.0, "run_s": run_s,
-                "walker_steps_per_s": len(ws) * res.ticks / max(run_s, 1e-9),
-                "finished": _now(), "session": len(man["sessions"]) - 1}
-            man["chunks_done"] = len(man["chunk_timings"])
-            if k == todo[-1]:
-                man["status"] = "complete"
-            session["compile_count"] = eng.compile_count - compile0
-            man["updated"] = _now()
-            write_json_atomic(mpath, man)
-            prog.line(done, label + " done", always=True)
-            if on_chunk is not None:
-                on_chunk(k)
-        if todo and prog.tty:
-            prog.line(done, final=True)
+                # chunks are padded to the chunk size already (chunk_params): no engine padding
+                res = eng.run(params, spec.duration, record=0, progress=cb, stage=rep.stage, pad=False)
+                rows = res.rows[:len(ws)]  # padded walkers dropped
+                write_parquet_atomic(rows_table(spec, ws, rows, k), chunk_path(out, k))
+                compiled_now = eng.compile_count > c_before
+                run_s = res.wall_s - (res.compile_s if compiled_now else 0.0)
+                done += len(ws)
+                man["chunk_timings"][f"{k:05d}"] = {
+                    "walkers": len(ws), "padded": batch - len(ws), "wall_s": res.wall_s,
+                    "compile_s": res.compile_s if compiled_now else 0.0, "run_s": run_s,
+                    "walker_steps_per_s": len(ws) * res.ticks / max(run_s, 1e-9),
+                    "finished": _now(), "session": len(man["sessions"]) - 1}
+                man["chunks_done"] = len(man["chunk_timings"])
+                if k == todo[-1]:
+                    man["status"] = "complete"
+                session["compile_count"] = eng.compile_count - compile0
+                man["updated"] = _now()
+                write_json_atomic(mpath, man)
+                bar.update(done, f"{label} written")
+                bar.log(f"  {label} done: {done}/{n} walkers, "
+                        f"{len(ws) * res.ticks / max(run_s, 1e-9):,.0f} walker-steps/s")
+                if on_chunk is not None:
+                    on_chunk(k)
+        finally:
+            bar.close()
         man["status"] = "complete"
         man["updated"] = _now()
         write_json_atomic(mpath, man)

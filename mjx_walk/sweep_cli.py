@@ -58,7 +58,10 @@ def cmd_sweep(a) -> int:
 
     engine.enable_compilation_cache()
     try:
-        res = sweep.run_sweep(spec, a.out, batch=a.batch, resume=a.resume, progress=sys.stderr)
+        from mjx_walk.progress import Reporter
+
+        res = sweep.run_sweep(spec, a.out, batch=a.batch, resume=a.resume,
+                              progress=Reporter(quiet=getattr(a, "quiet", False)))
     except sweep.SweepError as e:
         print(f"mjx-walk sweep: {e}", file=sys.stderr)
         return 2

@@ -279,13 +279,17 @@ def row_config(manifest: dict, row: dict, sets=()):
 
 # --------------------------------------------------------------------------- simulation
 
-def simulate(jobs, duration: float, record_hz: float = 60.0, log=print):
+def simulate(jobs, duration: float, record_hz: float = 60.0, log=print, reporter=None):
     """Re-simulate ``jobs`` = ``[(walker_id, cfg, seed_offset), ...]`` with trajectory capture.
 
     Walkers whose configs share robot and physics settings share one batch (one engine). Returns
     ``[(walker_id, frames_of_one_walker, mj_model, metrics_row), ...]`` in the order of ``jobs``.
+    ``reporter`` (:class:`mjx_walk.progress.Reporter`) draws the compile stage and the rollout bar.
     """
-    from mjx_walk import engine, viz
+    from mjx_walk import cli, engine, viz
+    from mjx_walk.progress import Reporter
+
+    rep = reporter or Reporter(quiet=True)
 
     engine.enable_compilation_cache()
     groups: dict = {}
@@ -296,9 +300,14 @@ def simulate(jobs, duration: float, record_hz: float = 60.0, log=print):
         eng = engine.Engine(members[0][2])
         params = engine.Engine.stack([eng.params_from_config(c, off) for _, _, c, off in members])
         t0 = time.perf_counter()
-        res = eng.run(params, duration, record=len(members), record_hz=record_hz)
+        bar = rep.rollout()
+        try:
+            res = eng.run(params, duration, record=len(members), record_hz=record_hz, progress=bar,
+                          stage=rep.stage)
+        finally:
+            bar.close()
         log(f"  simulated {len(members)} walker(s) x {duration:g} s in {time.perf_counter() - t0:.1f} s "
-            f"(compile {res.compile_s:.1f} s)")
+            f"(rollout {cli.compile_note(eng)}: {res.compile_s:.1f} s)")
         for r, (j, wid, _, _) in enumerate(members):
             out[j] = (wid, viz.walker_frames(res.frames, r), eng.mj_model, res.rows[r])
     return out
@@ -425,10 +434,15 @@ def _view(a) -> int:
     if not sweep and (a.walker or a.best or a.worst or a.where):
         raise ViewError("--walker/--best/--worst/--where choose rows of a sweep directory, "
                         f"but {a.config} is not a directory")
+    from mjx_walk.progress import Reporter
+
+    rep = Reporter(quiet=getattr(a, "quiet", False))
+    with rep.stage("starting (importing JAX and MuJoCo)"):
+        from mjx_walk import engine  # noqa: F401
     jobs, duration, infos, expected = (_jobs_from_sweep if sweep else _jobs_from_config)(a)
     ids = [w for w, _, _ in jobs]
     log(f"mjx-walk view: {len(jobs)} walker(s) {ids} from {a.config}, {duration:g} s simulated")
-    results = simulate(jobs, duration, a.record_hz, log=log)
+    results = simulate(jobs, duration, a.record_hz, log=log, reporter=rep)
 
     from mjx_walk import cli, robot, viz
 
@@ -446,7 +460,8 @@ def _view(a) -> int:
 
     if a.png:
         wid, fr, m, _ = results[0]
-        idx = viz.render_frames(m, fr, a.png, every=a.png_every)
+        with rep.stage("rendering frames to PNG"):
+            idx = viz.render_frames(m, fr, a.png, every=a.png_every)
         log(f"  png: {a.png} (walker {wid}, {len(idx)} frames)")
 
     rec, server_uri = open_recording(sinks, viz.default_blueprint(ids, a.spacing) if any(
@@ -456,9 +471,10 @@ def _view(a) -> int:
     t0 = time.perf_counter()
     walkers = [(wid, fr) for wid, fr, _, _ in results]
     models = [m for _, _, m, _ in results]
-    info = viz.log_run(rec, models, walkers, spacing=a.spacing, infos=infos,
-                       joint_names=robot.joint_names())
-    rec.flush()
+    with rep.stage("logging to Rerun"):
+        info = viz.log_run(rec, models, walkers, spacing=a.spacing, infos=infos,
+                           joint_names=robot.joint_names())
+        rec.flush()
     log(f"  logged {sum(i['pose_frames'] for i in info)} pose frames in {time.perf_counter() - t0:.1f} s")
     if sinks["save"]:
         log(f"  saved {sinks['save']}  (open with: rerun {sinks['save']})")

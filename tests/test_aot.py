@@ -119,7 +119,21 @@ def test_fresh_process_loads_the_stored_walker(tmp_path):
         assert sum(r[k] for k in parts) <= r["total_s"] + 1e-3
     # loading is cheaper than tracing, lowering and compiling
     assert second["load_or_compile_s"] < first["load_or_compile_s"]
-    assert len(os.listdir(cache + "-exec")) == 2
+    stored = os.listdir(os.path.join(cache, "exec"))  # one cache root: <root>/exec beside <root>/jax
+    assert sorted(f[-4:] for f in stored) == [".exe", ".exe", "json", "json"]
+    assert os.path.isdir(os.path.join(cache, "jax"))
+    assert not os.path.exists(cache + "-exec")
+
+
+def test_miss_reason_names_what_differs(exec_dir):
+    """A compile says why: the part of the key in which the nearest stored program differs."""
+    static = {"sim": "a", "walkers": 4, "recorded walkers": 0}
+    assert aot.miss_reason(static) == "nothing stored yet"
+    aot.compile_cached(_fn(), _args(), static)
+    assert aot.miss_reason(static) is None  # stored: it will be loaded
+    assert aot.miss_reason({**static, "walkers": 8}) == "new batch size (8)"
+    assert aot.miss_reason({**static, "sim": "b"}) == "new [sim]"
+    assert aot.miss_reason({**static, "sim": "b", "recorded walkers": 1}) == "new [sim], recording (1)"
 
 
 def test_engine_keys_follow_the_model(small_cfg):

@@ -69,20 +69,84 @@ def test_model_writes_mjcf(tmp_path):
     assert m.nv == 27
 
 
+def _strict_json(path):
+    def refuse(name):
+        raise ValueError(f"non-standard JSON token {name}")
+
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
 def test_run_writes_metrics(tmp_path):
-    r = run_cli("run", "configs/default.toml", "--walkers", "3", "--duration", "0.3", "--out", str(tmp_path))
+    r = run_cli("run", "configs/default.toml", "--walkers", "3", "--duration", "0.3", "--out", str(tmp_path),
+                "--set", "scenario.steady_start=1")
     assert r.returncode == 0, r.stderr
     assert "walker" in r.stdout and "fell" in r.stdout
-    meta = json.loads((tmp_path / "metrics.json").read_text())
+    # the steady window (from 1 s) lies after the run's end: said before the run and in the rows
+    assert "warning: the steady window starts at 1 s" in r.stderr
+    assert "the steady window starts at 1 s, at or after the end of the run (0.3 s)" in r.stdout
+    # a stage line names the wait before it happens (a pipe gets plain lines)
+    assert "starting (importing JAX and MuJoCo) ..." in r.stderr.splitlines()[0]
+    assert ("compiling the rollout" in r.stderr) or ("loading the compiled rollout" in r.stderr)
+    meta = _strict_json(tmp_path / "metrics.json")  # standard JSON: null, never NaN
     assert len(meta["walkers"]) == 3
     assert meta["config"]["scenario"]["walkers"] == 3
-    assert {"speed_err_rms", "step_length_mean", "cost_of_transport", "cap_activations"} <= set(meta["walkers"][0])
-    # the rerun loads the stored programs (mjx_walk.aot) and says so; same results
-    r2 = run_cli("run", "configs/default.toml", "--walkers", "3", "--duration", "0.3", "--out", str(tmp_path / "again"))
+    w0 = meta["walkers"][0]
+    assert {"speed_err_rms", "step_length_mean", "cost_of_transport", "cap_activations"} <= set(w0)
+    assert w0["speed_err_mean"] is None and w0["t_fall"] is None and not w0["fell"]
+    assert "speed_err_*" in w0["missing"] and "steady window" in w0["missing"]
+    # 4 walkers share the program of 3 (padded to 4) and any duration shares it too: loaded, and
+    # the first three walkers are bit-for-bit those of the first run
+    r2 = run_cli("run", "configs/default.toml", "--walkers", "4", "--duration", "0.3", "--out", str(tmp_path / "again"),
+                 "--set", "scenario.steady_start=1")
     assert r2.returncode == 0, r2.stderr
-    assert "load+first" in r2.stdout, r2.stdout[-400:]
-    meta2 = json.loads((tmp_path / "again" / "metrics.json").read_text())
-    np.testing.assert_equal(meta2["walkers"], meta["walkers"])
+    assert "rollout loaded from the program store" in r2.stdout, r2.stdout[-400:] + r2.stderr[-400:]
+    meta2 = _strict_json(tmp_path / "again" / "metrics.json")
+    assert meta2["walkers"][:3] == meta["walkers"]
+
+
+def test_ctrl_c_keeps_the_metrics_so_far(tmp_path):
+    """Ctrl-C during the rollout: one line, exit 130, metrics.json of the simulated part."""
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "mjx_walk", "run", "configs/default.toml", "--walkers", "3",
+                             "--duration", "300", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err = []
+    t0 = time.time()
+    for line in proc.stderr:  # the rollout has begun once its first tenth is reported
+        err.append(line)
+        if "simulating:" in line or time.time() - t0 > 400:
+            break
+    assert "simulating:" in err[-1], "".join(err)
+    proc.send_signal(signal.SIGINT)
+    out, rest = proc.communicate(timeout=120)
+    err = "".join(err) + rest
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert "interrupted at" in err
+    meta = _strict_json(tmp_path / "metrics.json")
+    assert meta["interrupted"] and 30 <= meta["simulated_s"] < 300
+    assert len(meta["walkers"]) == 3
+    assert all(w["fell"] or w["time"] >= 29.0 for w in meta["walkers"])  # a walker's clock stops at its fall
+
+
+def test_help_and_version_are_fast():
+    """--help and --version import neither JAX nor MuJoCo."""
+    code = ("import sys, time; t = time.perf_counter(); from mjx_walk import cli; "
+            "rc = [None]\ntry:\n    cli.main(['--help'])\nexcept SystemExit as e:\n    rc[0] = e.code\n"
+            "assert 'jax' not in sys.modules and 'mujoco' not in sys.modules, sorted(sys.modules)\n"
+            "print(time.perf_counter() - t)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert float(r.stdout.strip().splitlines()[-1]) < 1.0
+    v = run_cli("--version")
+    assert v.returncode == 0 and v.stdout.startswith("mjx_walk ") and "jax" in v.stdout
+
+
+def test_json_safe_writes_null():
+    assert cli.json_safe({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float32(2.5)}) == \
+        {"a": None, "b": [1.0, None], "c": 2.5}
 
 
 def test_xla_gpu_defaults_respect_the_users_flags(monkeypatch):

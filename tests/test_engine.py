@@ -36,7 +36,7 @@ def test_parameter_values_do_not_recompile(engine, small_cfg):
     engine.run(p2, 0.3)
     assert engine.compile_count == n
     # jax's own cache agrees: the segment function was traced once for this shape
-    fn = engine.segment_fn(*next(k for k in engine._compiled if k[0] != "init")[:3])
+    fn = engine.segment_fn(*next(k for k in engine._compiled if k[0] != "init")[:2])
     assert fn._cache_size() <= 1
 
 
@@ -128,7 +128,7 @@ def test_matmul_precision_reaches_every_product(prec):
     eng = engine_mod.Engine(cfg)
     p = eng.batch_params(cfg, 2)
     ws = eng.init(p)
-    jp = jax.make_jaxpr(eng.segment_fn(1, 2, 0))(p, ws, jax.numpy.float32(1.0))
+    jp = jax.make_jaxpr(eng.segment_fn(2, 0))(p, ws, jax.numpy.int32(2), jax.numpy.int32(1))
     precs = {str(x) for x in _dot_precisions(jp.jaxpr, [])}
     assert precs, "the rollout has matrix products"
     highest = "(Precision.HIGHEST, Precision.HIGHEST)"

@@ -216,10 +216,10 @@ def test_sweep_row_equals_a_single_walker_run(swept, eng, w):
         if k == "walker":
             continue
         b = row[k]
-        if isinstance(a, (bool, int)):
+        if a is None or isinstance(a, (bool, int, str)):
             assert b == a, k
         elif math.isnan(a):
-            assert math.isnan(b), k
+            assert b is None, k  # a metric that could not be computed is a null in Parquet
         else:
             assert b == pytest.approx(a, rel=1e-4, abs=1e-5), k  # float32 batch-1 vs batch-3: ~1e-7
 

@@ -1,0 +1,93 @@
+"""Process set-up, done once by the entry points: the cache root, XLA flags, quiet imports, and
+where native (C++) log lines go. Nothing here imports JAX or MuJoCo at module import time, so
+``mjx-walk --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import os
+import sys
+import time
+
+LOG_FILES_KEPT = 20  # native logs kept under <cache root>/logs, newest first
+
+
+def cache_root() -> str:
+    """The one folder the engine stores anything in: ``$MJX_WALK_CACHE``, else
+    ``$XDG_CACHE_HOME/mjx_walk`` (``~/.cache/mjx_walk``). Inside: ``jax/`` (JAX's compilation
+    cache), ``exec/`` (whole compiled programs, ``mjx_walk.aot``), ``logs/`` (native log lines)."""
+    return os.path.abspath(os.environ.get("MJX_WALK_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "mjx_walk"))
+
+
+def enable_compilation_cache(root: str | None = None) -> str:
+    """JAX's persistent compilation cache in ``root/jax`` and the program store in ``root/exec``."""
+    import jax
+
+    from mjx_walk import aot
+
+    root = os.path.abspath(root or cache_root())
+    path = os.path.join(root, "jax")
+    os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    aot.set_dir(os.path.join(root, "exec"))
+    return root
+
+
+def quiet_python_logs() -> None:
+    """MJX logs (and prints) when NVIDIA Warp is absent; TensorFlow-style C++ logs to errors only."""
+    logging.getLogger().setLevel(logging.ERROR)
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+
+
+@contextlib.contextmanager
+def quiet_stdout():
+    """Swallow what an import prints to stdout (mujoco.mjx: "Failed to import warp")."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        yield
+
+
+def xla_gpu_defaults() -> str:
+    """XLA flags for the GPU unless the user set them: the autotuner off (docs/benchmarks.md).
+
+    With XLA's default autotuning, compiling a rollout on an H100 took minutes for some programs
+    (physics only at 32 768 walkers, twice; the ls_iterations = 2 walker) and ~10 s with
+    ``--xla_gpu_autotune_level=0``, at the same speed within 1 %. Set
+    ``XLA_FLAGS=--xla_gpu_autotune_level=4`` to get XLA's default back. No effect on CPUs.
+    """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_gpu_autotune_level" not in flags:
+        flags = (flags + " --xla_gpu_autotune_level=0").strip()
+        os.environ["XLA_FLAGS"] = flags
+    return flags
+
+
+def native_log_path() -> str:
+    """A new file under ``<cache root>/logs`` for this process's native log lines."""
+    d = os.path.join(cache_root(), "logs")
+    os.makedirs(d, exist_ok=True)
+    old = sorted((f for f in os.listdir(d) if f.endswith(".log")), reverse=True)
+    for f in old[LOG_FILES_KEPT - 1:]:
+        with contextlib.suppress(OSError):
+            os.unlink(os.path.join(d, f))
+    return os.path.join(d, time.strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}.log")
+
+
+def divert_native_stderr(path: str) -> None:
+    """Send what C++ code writes to file descriptor 2 (XLA's "Very slow compile?" banner, absl
+    warnings) to ``path``; Python's ``sys.stderr`` keeps writing to the terminal.
+
+    For the console script only (it changes the process's fd 2 for good).
+    """
+    sys.stderr.flush()
+    term = os.dup(2)
+    log = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(log, 2)
+    os.close(log)
+    sys.stderr = io.TextIOWrapper(os.fdopen(term, "wb", buffering=0), encoding="utf-8",
+                                  errors="backslashreplace", line_buffering=True, write_through=True)

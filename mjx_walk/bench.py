@@ -161,11 +161,13 @@ def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None) -> dict
     eng = engine_mod.Engine(cfg)
     params = eng.batch_params(cfg, walkers)
     ws = eng.init(params)
+    chunks = max(1, steps // engine_mod.CHUNK_TICKS)
+    steps = chunks * engine_mod.CHUNK_TICKS  # ticks per timed call: whole chunks of the engine's loop
     fn = eng.segment_fn(steps, 0)
-    t_end, decim = jax.numpy.int32(2**30), jax.numpy.int32(1)  # every tick live (the cond included)
+    args = (jax.numpy.int32(chunks), jax.numpy.int32(2**30), jax.numpy.int32(1))  # every tick counted
     t0 = time.perf_counter()
-    fn_c, info = _aot(fn, params, ws, t_end, decim, note=note, label=f"walker {walkers}")
-    ws, _ = fn_c(params, ws, t_end, decim)
+    fn_c, info = _aot(fn, params, ws, *args, note=note, label=f"walker {walkers}")
+    ws, _ = fn_c(params, ws, *args)
     jax.block_until_ready(ws.tick)
     compile_s = time.perf_counter() - t0
     first_call_s = compile_s - info["lower_s"] - info["xla_compile_s"]
@@ -173,7 +175,7 @@ def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None) -> dict
     times = []
     for _ in range(repeats):
         t1 = time.perf_counter()
-        ws, _ = fn_c(params, ws, t_end, decim)
+        ws, _ = fn_c(params, ws, *args)
         jax.block_until_ready(ws.tick)
         times.append(time.perf_counter() - t1)
     med = statistics.median(times)

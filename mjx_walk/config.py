@@ -28,7 +28,7 @@ class SimConfig:
     contact_solref: tuple[float, ...] = (0.01, 1.0)
     planar: bool = False  # base on slide Y / slide Z / hinge X joints: sagittal plane only (first rung)
     joint_limits: Literal["all", "legs", "none"] = "all"  # limited hinges: all 21, knees+ankles, none
-    scan_unroll: int = 1  # lax.scan unroll of the engine's tick loop (speed only, same results)
+    scan_unroll: int = 1  # lax.scan unroll of bench's physics-only loop (the engine's tick loop has a dynamic trip count)
     eulerdamp: bool = True  # euler only: False skips the implicit-damping factorisation per step
     self_collision: bool = True  # leg-leg contact pairs (calves, feet); False: feet touch only the floor
     # Precision of float32 matrix products (jax.default_matmul_precision). "default" lets XLA use

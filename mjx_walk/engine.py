@@ -33,7 +33,8 @@ from mjx_walk.control.state import SSP_HEEL, SSP_TOE, STAND, ControllerState, in
 from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
 
 MAX_KNOTS = 16  # speed-profile knots per walker (padded)
-SEGMENT_S = 1.0  # simulated seconds per compiled segment (the host loop reports progress between them)
+SEGMENT_S = 1.0  # simulated seconds per call of the compiled segment (progress is reported between calls)
+CHUNK_TICKS = 100  # ticks of the fixed-length inner scan; a run's last chunk may step past its end
 
 
 def batch_bucket(n: int) -> int:
@@ -150,7 +151,7 @@ class Engine:
         self.idx: RobotIndex = build_index(self.mj_model)
         self.ctrl_dt = cfg.sim.control_dt
         self.substeps = cfg.sim.substeps
-        self.segment_ticks = max(1, int(round(SEGMENT_S / self.ctrl_dt)))
+        self.segment_ticks = CHUNK_TICKS * max(1, int(round(SEGMENT_S / self.ctrl_dt / CHUNK_TICKS)))
         self.planar = cfg.sim.planar
         self._segment_cache = {}
         self._compiled = {}
@@ -239,7 +240,7 @@ class Engine:
         return WalkerState(data=d, ctrl=cst, acc=metrics.init_acc(s.torso_com[1]),
                            tick=jnp.asarray(0, jnp.int32))
 
-    def _tick(self, p: WalkerParams, ws: WalkerState) -> tuple[WalkerState, tuple]:
+    def _tick(self, p: WalkerParams, ws: WalkerState, n_end) -> tuple[WalkerState, tuple]:
         d = ws.data
         t = ws.tick.astype(jnp.float32) * self.ctrl_dt
         s = read_sensors(self.idx, self.mx, d)
@@ -271,6 +272,7 @@ class Engine:
             heel_on=s.heel_force[lead] > f_on, toe_on=s.toe_force[lead] > f_on,
             heel_toe=(ws.ctrl.phase == SSP_HEEL) & (cst.phase == SSP_TOE), leg_gap=s.leg_gap,
             v=s.torso_com_vel[1])
+        acc = jax.tree.map(lambda new, old: jnp.where(ws.tick < n_end, new, old), acc, ws.acc)  # past the end: kept
         ws = WalkerState(data=d, ctrl=cst, acc=acc, tick=ws.tick + 1)
         return ws, (s, out, v_t)
 
@@ -303,50 +305,52 @@ class Engine:
         return self._compiled[ckey](params)
 
     def segment_fn(self, ticks: int, record: int) -> Callable:
-        """The jitted segment: ``ticks`` control ticks for a batch, recording ``record`` walkers.
+        """The jitted segment: up to ``ticks`` control ticks for a batch, recording ``record`` walkers.
 
-        ``fn(params, ws, n_ticks, decim) -> (ws, frames)``. Ticks at or past ``n_ticks`` (the
-        run's length, traced) leave the state as it is (one ``lax.cond`` on the batch's shared
-        tick counter), so the duration is data and one program serves every run length. With
-        ``record > 0`` a frame of the first ``record`` walkers is written after every ``decim``-th
-        tick (traced) into a buffer of ``ticks + 1`` frames; the host keeps the filled ones.
+        ``fn(params, ws, n_chunks, n_end, decim) -> (ws, frames)`` runs ``n_chunks`` chunks of
+        ``CHUNK_TICKS`` ticks (a ``fori_loop`` with a traced trip count around a ``lax.scan`` of
+        fixed length), so that the run's length is data and one program serves every duration.
+        Ticks from ``n_end`` on (the run's end, traced) still step the physics, to the end of
+        their chunk, but leave the metrics as they were. With ``record > 0`` a frame of the first
+        ``record`` walkers is written after every tick whose count is a multiple of ``decim``
+        (traced) into a buffer of ``ticks + 1`` frames; the host keeps the filled ones.
         """
         key = (ticks, record)
         if key in self._segment_cache:
             return self._segment_cache[key]
-        tick_b = jax.vmap(self._tick)
+        tick_b = jax.vmap(self._tick, in_axes=(0, 0, None))
         frame_b = jax.vmap(self._frame)
         prec = self.cfg.sim.matmul_precision
-        unroll = self.cfg.sim.scan_unroll
+        k = CHUNK_TICKS
 
-        def segment(params, ws, n_ticks, decim):
+        def segment(params, ws, n_chunks, n_end, decim):
             if record == 0:
-                def body(ws, _):
-                    ws = jax.lax.cond(ws.tick[0] < n_ticks, lambda w: tick_b(params, w)[0], lambda w: w, ws)
-                    return ws, None
+                def chunk(i, w):  # k - 1 scanned ticks and one more: ~1.3x faster on XLA:CPU than k scanned
+                    w = jax.lax.scan(lambda w, _: (tick_b(params, w, n_end)[0], None), w, None, length=k - 1)[0]
+                    return tick_b(params, w, n_end)[0]
 
                 with jax.default_matmul_precision(prec):  # every dot of the rollout, at trace time
-                    ws, _ = jax.lax.scan(body, ws, None, length=ticks, unroll=unroll)
+                    ws = jax.lax.fori_loop(0, n_chunks, chunk, ws)
                 return ws, None
 
             sel = lambda x: x[:record]
-            fr0 = jax.eval_shape(lambda w: frame_b(*jax.tree.map(sel, (w, *tick_b(params, w)[1]))), ws)
+            fr0 = jax.eval_shape(lambda w: frame_b(*jax.tree.map(sel, (w, *tick_b(params, w, n_end)[1]))), ws)
             buf0 = jax.tree.map(lambda x: jnp.zeros((ticks + 1,) + x.shape, x.dtype), fr0)
 
-            def live(carry):
+            def tick_rec(carry, _):
                 ws, buf, j = carry
-                ws, (s, out, v_t) = tick_b(params, ws)
+                ws, (s, out, v_t) = tick_b(params, ws, n_end)
                 fr = frame_b(*jax.tree.map(sel, (ws, s, out, v_t)))
                 buf = jax.tree.map(lambda b, f: jax.lax.dynamic_update_index_in_dim(b, f, j, 0), buf, fr)
                 j = j + (ws.tick[0] % decim == 0).astype(jnp.int32)  # keep this slot on frame ticks
-                return ws, buf, j
+                return (ws, buf, j), None
 
-            def body(carry, _):
-                return jax.lax.cond(carry[0].tick[0] < n_ticks, live, lambda c: c, carry), None
+            def chunk(i, carry):  # k - 1 scanned ticks and one more: measured faster on XLA:CPU
+                carry = jax.lax.scan(tick_rec, carry, None, length=k - 1)[0]
+                return tick_rec(carry, None)[0]
 
             with jax.default_matmul_precision(prec):
-                (ws, buf, _), _ = jax.lax.scan(body, (ws, buf0, jnp.int32(0)), None, length=ticks,
-                                               unroll=unroll)
+                ws, buf, _ = jax.lax.fori_loop(0, n_chunks, chunk, (ws, buf0, jnp.int32(0)))
             return ws, buf
 
         fn = jax.jit(segment, donate_argnums=(1,))
@@ -366,7 +370,7 @@ class Engine:
         if todo and stage is not None:
             why = aot.miss_reason(self._static_key("segment", n, record))
             label = ("loading the compiled rollout from the cache" if why is None else
-                     f"compiling the rollout (first run of this shape: {why}; cached for next time)")
+                     f"compiling the rollout ({why}; cached for next time)")
             ctx = stage(label)
         else:
             ctx = contextlib.nullcontext()
@@ -374,7 +378,7 @@ class Engine:
             ws = self.init(params)
             if todo:
                 fn = self.segment_fn(self.segment_ticks, record)
-                args = (params, ws, jnp.int32(0), jnp.int32(1))
+                args = (params, ws, jnp.int32(0), jnp.int32(0), jnp.int32(1))
                 self._compiled[ckey], self.exec_cache["segment"] = aot.compile_cached(
                     fn, args, self._static_key("segment", n, record))
                 self.compile_count += 1
@@ -409,17 +413,18 @@ class Engine:
         compiled = self._compiled[(self.segment_ticks, rec, n_pad)]
         compile_s = time.perf_counter() - t0
         n_seg = math.ceil(n_ticks / self.segment_ticks)
-        nt, dc = jnp.int32(n_ticks), jnp.int32(decim)
+        dc, n_end = jnp.int32(decim), jnp.int32(n_ticks)
         out_frames = []
         done = 0
         if progress is not None:
             progress(0.0, n_ticks * self.ctrl_dt, 0.0)
         try:
             for _ in range(n_seg):
-                ws, fr = compiled(params, ws, nt, dc)
                 c0, done = done, min(done + self.segment_ticks, n_ticks)
-                if record:
-                    k = done // decim - c0 // decim  # frame ticks in (c0, done]
+                chunks = -(-(done - c0) // CHUNK_TICKS)
+                ws, fr = compiled(params, ws, jnp.int32(chunks), n_end, dc)
+                if record:  # frames at tick counts in (c0, min(c0 + ran, n_ticks)], multiples of decim
+                    k = done // decim - c0 // decim
                     out_frames.append(jax.tree.map(lambda x: np.asarray(x[:k, :record]), fr))
                 if progress is not None:
                     jax.block_until_ready(ws.tick)

@@ -95,7 +95,7 @@ class Bar:
                     TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TextColumn("left"),
                     TimeRemainingColumn(), console=self.rep.console, transient=False)
                 self._prog.start()
-                self._task = self._prog.add_task(self.label, total=self.total, done="", info="")
+                self._task = self._prog.add_task(self.label, total=self.total, done=self._fmt(0), info="")
             self._prog.update(self._task, completed=done, done=self._fmt(done), info=info)
         else:
             tenth = int(10 * done / self.total + 1e-9) if self.total > 0 else 10

@@ -128,7 +128,8 @@ def test_matmul_precision_reaches_every_product(prec):
     eng = engine_mod.Engine(cfg)
     p = eng.batch_params(cfg, 2)
     ws = eng.init(p)
-    jp = jax.make_jaxpr(eng.segment_fn(2, 0))(p, ws, jax.numpy.int32(2), jax.numpy.int32(1))
+    i32 = jax.numpy.int32
+    jp = jax.make_jaxpr(eng.segment_fn(100, 0))(p, ws, i32(1), i32(2), i32(1))
     precs = {str(x) for x in _dot_precisions(jp.jaxpr, [])}
     assert precs, "the rollout has matrix products"
     highest = "(Precision.HIGHEST, Precision.HIGHEST)"

@@ -148,8 +148,10 @@ def _ticks(ax, which: str, vals: list):
 
 
 def heat_map(path: Path, mat: np.ndarray, xs: list, ys: list, xname: str, yname: str, title: str,
-             cmap: str, vmin=None, vmax=None, unit: str = "", note: str = "") -> Path:
-    """One heat map PNG (cells by value index; blank = no data)."""
+             cmap: str, vmin=None, vmax=None, unit: str = "", note: str = "",
+             empty: np.ndarray | None = None, empty_label: str = "n/a") -> Path:
+    """One heat map PNG (cells by value index; blank = no data). Cells where ``empty`` is true
+    (walkers ran, but the statistic has no value) are labelled ``empty_label`` instead of n/a."""
     import matplotlib
 
     fig = _figure(max(5.0, 0.45 * len(xs) + 3.0), max(4.0, 0.35 * len(ys) + 2.5))
@@ -169,7 +171,8 @@ def heat_map(path: Path, mat: np.ndarray, xs: list, ys: list, xname: str, yname:
     if mat.size <= 225:
         for (iy, ix), v in np.ndenumerate(mat):
             if not np.isfinite(v):
-                ax.text(ix, iy, "n/a", ha="center", va="center", fontsize=7, color="0.4")
+                lab = empty_label if empty is not None and empty[iy, ix] else "n/a"
+                ax.text(ix, iy, lab, ha="center", va="center", fontsize=7, color="0.4")
                 continue
             r, g, b, _ = cm(im.norm(v))
             dark = 0.2126 * r + 0.7152 * g + 0.0722 * b < 0.5  # luminance of the cell colour
@@ -182,6 +185,7 @@ def heat_map(path: Path, mat: np.ndarray, xs: list, ys: list, xname: str, yname:
     return path
 
 
+EMPTY_LABELS = {"t_fall_mean": "no fall", "speed_err_abs": "no steady step"}  # a cell that ran, no value
 HEATS = [  # key, title, colormap, vmin, vmax, scale, unit
     ("survival", "survival rate (1 - fell mean)", "viridis", 0.0, 1.0, 1.0, "fraction standing"),
     ("speed_err_abs", "mean |steady speed error|", "magma_r", 0.0, None, 100.0, "% of target"),
@@ -203,7 +207,9 @@ def line_plot(path: Path, cols: dict, name: str, log: bool, duration: float) -> 
     axs[0].set_ylabel("survival rate")
     e = np.array([s["speed_err_abs"] for s in st]) * 100
     es = np.array([s["speed_err_abs_std"] for s in st]) * 100
-    axs[1].errorbar(xs, e, yerr=np.where(np.isfinite(es), es, 0), fmt="o-", capsize=3)
+    es = np.where(np.isfinite(es), es, 0)
+    lo = np.minimum(es, np.where(np.isfinite(e), e, 0))  # |error| >= 0: the lower bar stops at 0
+    axs[1].errorbar(xs, e, yerr=np.vstack([lo, es]), fmt="o-", capsize=3)
     axs[1].set_ylabel("mean |speed error|, %")
     if not np.isfinite(e).any():
         axs[1].text(0.5, 0.5, "no steady steps (no speed error measured)", ha="center",
@@ -296,10 +302,16 @@ def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int =
                 + f"; {dur:g} s simulated{partial}")
         for key, title, cmap, vmin, vmax, scale, unit in HEATS:
             mat = np.full((len(ys), len(xs)), np.nan)
+            ran = np.zeros(mat.shape, bool)
             for (vx, vy), st in cell.items():
                 mat[ys.index(vy), xs.index(vx)] = st[key] * scale
+                ran[ys.index(vy), xs.index(vx)] = st["walkers"] > 0
             p = rdir / f"heat_{key}__{x}__{y}.png"
-            files.append(heat_map(p, mat, xs, ys, x, y, title, cmap, vmin, vmax, unit, note))
+            title_k = title
+            if key == "t_fall_mean" and not np.isfinite(mat).any() and ran.any():
+                title_k = f"{title}: no walker fell"
+            files.append(heat_map(p, mat, xs, ys, x, y, title_k, cmap, vmin, vmax, unit, note,
+                                  empty=ran, empty_label=EMPTY_LABELS.get(key, "n/a")))
     for name in ([x] if y is None and x is not None else axes):
         p = rdir / f"line__{name}.png"
         files.append(line_plot(p, cols, name, kinds.get(name) in ("logspace", "loguniform"), dur))

@@ -71,7 +71,7 @@ def test_key_follows_the_code_and_the_environment(exec_dir, monkeypatch):
 
 def test_broken_file_is_recompiled_and_replaced(exec_dir):
     aot.compile_cached(_fn(), _args(), ("toy", 3))
-    (path,) = [os.path.join(exec_dir, f) for f in os.listdir(exec_dir)]
+    (path,) = [os.path.join(exec_dir, f) for f in os.listdir(exec_dir) if f.endswith(".exe")]
     with open(path, "wb") as f:
         f.write(b"not an executable")
     errors = aot.stats["errors"]

@@ -102,6 +102,7 @@ def test_hit_does_not_trace(exec_dir):
     np.testing.assert_array_equal(np.asarray(c(jnp.ones(3))), 2.0 * np.ones(3))
 
 
+@pytest.mark.slow
 def test_fresh_process_loads_the_stored_walker(tmp_path):
     """What a user's rerun does: a second process loads the init and segment programs whole and
     reaches the same state as the process that compiled them."""

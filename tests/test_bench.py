@@ -1,10 +1,12 @@
 """``mjx-walk bench`` at a tiny CPU batch reports sane numbers (not a timing assertion)."""
 
+import pytest
 import math
 
 from mjx_walk import bench, config
 
 
+@pytest.mark.slow
 def test_bench_tiny_batch_reports_sane_numbers(tmp_path):
     cfg = config.load(None, [])
     rows = bench.run_bench(cfg, None, [], [2], steps=10, repeats=2, cpu_peer=True, stock=False,

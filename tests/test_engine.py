@@ -76,18 +76,27 @@ def test_speed_profile_interpolation():
     assert f(150.0) == pytest.approx(0.83)
 
 
-def test_scan_unroll_changes_speed_not_results(engine, small_cfg):
-    """sim.scan_unroll (a benchmark lever) must leave the trajectory as it is."""
-    from mjx_walk import engine as engine_mod
-
-    cfg2 = dataclasses.replace(small_cfg, sim=dataclasses.replace(small_cfg.sim, scan_unroll=2))
-    e2 = engine_mod.Engine(cfg2)
-    p = engine.batch_params(small_cfg, 3)
-    q1 = np.asarray(engine.run(p, 0.3).state.data.qpos)
-    q2 = np.asarray(e2.run(e2.batch_params(cfg2, 3), 0.3).state.data.qpos)
-    np.testing.assert_allclose(q2, q1, atol=2e-4)
+def test_scan_unroll_is_validated():
+    """sim.scan_unroll (bench's physics-only loop; the engine's loop has a traced trip count)."""
     with pytest.raises(Exception, match="scan_unroll"):
         config.load(None, ["sim.scan_unroll=0"])
+
+
+def test_duration_is_data_and_batches_are_padded(engine, small_cfg):
+    """Any duration and any batch size of one bucket run the one program; the padding walkers
+    are dropped, the metrics stop at the asked duration (not at the end of the last chunk)."""
+    from mjx_walk import engine as engine_mod
+
+    assert [engine_mod.batch_bucket(n) for n in (1, 2, 3, 4, 5, 8, 9)] == [1, 2, 4, 4, 8, 8, 16]
+    p = engine.batch_params(small_cfg, 3)
+    engine.run(p, 0.3)
+    n = engine.compile_count
+    r = engine.run(p, 0.137)  # not a whole chunk: ticks run to the chunk's end, metrics stop at 137
+    assert engine.compile_count == n and len(r.rows) == 3 and r.ticks == 137
+    assert all(abs(row["time"] - 0.136) < 1e-6 for row in r.rows)  # the last tick's time
+    r4 = engine.run(engine.batch_params(small_cfg, 4), 0.137)
+    assert engine.compile_count == n
+    assert r4.rows[:3] == r.rows  # walkers 0-2 bit for bit with a real fourth walker instead of padding
 
 
 def test_batch_params_is_one_host_build_per_batch(engine, small_cfg):
@@ -119,7 +128,7 @@ def _dot_precisions(jaxpr, out):
     return out
 
 
-@pytest.mark.parametrize("prec", ["highest", "default"])
+@pytest.mark.parametrize("prec", ["highest", pytest.param("default", marks=pytest.mark.slow)])
 def test_matmul_precision_reaches_every_product(prec):
     """sim.matmul_precision is traced into each dot of the rollout (GPU TF32 off by default)."""
     from mjx_walk import engine as engine_mod

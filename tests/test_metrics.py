@@ -1,6 +1,7 @@
 """The online accumulators (metrics.update_acc) recomputed independently from a recorded trajectory.
 
-Two walkers, 4 s of the paper's scenario recorded at every control tick; numpy recomputes the
+Two walkers (of a batch of three: the program other tests compile), 4 s of the paper's scenario
+recorded at every control tick; numpy recomputes the
 push-end causes, the single-support heel/toe/flat shares, the heel -> toe transitions, the
 push impulse ratio and the torso-speed bands (instantaneous and 1 s moving average) from the
 frames, and they must equal what the rollout accumulated.
@@ -15,7 +16,7 @@ from mjx_walk import config, engine
 @pytest.fixture(scope="module")
 def recorded():
     engine.enable_compilation_cache()
-    cfg = config.load("configs/paper.toml", ["scenario.walkers=2", "scenario.duration=4.0",
+    cfg = config.load("configs/paper.toml", ["scenario.walkers=3", "scenario.duration=4.0",
                                               "scenario.steady_start=1.0", "scenario.init_noise=0.01"])
     eng = engine.Engine(cfg)
     res = eng.run(eng.batch_params(cfg), 4.0, record=2, record_hz=1000.0)

@@ -30,7 +30,7 @@ TINY = '''
 seed = 4
 settings = { "scenario.duration" = 0.3, "scenario.init_noise" = 0.02 }
 '''
-B = 3
+B = 4  # the chunk size: the conftest engine's batch bucket (one compiled program for both)
 
 
 def spec_of(text: str, base_dir=ROOT):
@@ -253,7 +253,7 @@ def test_report_on_a_real_sweep(swept):
 def test_sigkill_mid_run_then_resume_loses_and_duplicates_nothing(eng, tmp_path):
     spec = tmp_path / "tiny.toml"
     text = TINY + '''
-replicas = 4
+replicas = 6
 [[axis]]
 name = "scenario.init_speed"
 values = [0.3, 0.5]
@@ -282,7 +282,7 @@ values = [0.3, 0.5]
     assert proc.returncode == -signal.SIGKILL
     assert sorted(p.name for p in chunks.glob("chunk-*")) == ["chunk-00000.parquet"]
     assert list(chunks.glob(".chunk-00001.parquet.*"))  # the unfinished write stayed hidden
-    assert ds.dataset(str(chunks)).count_rows() == 3  # readable, the hidden temp file ignored
+    assert ds.dataset(str(chunks)).count_rows() == B  # readable, the hidden temp file ignored
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "running" and list(man["chunk_timings"]) == ["00000"]
 
@@ -294,8 +294,8 @@ values = [0.3, 0.5]
         pq.read_table(p)  # every file readable
     t = ds.dataset(str(chunks)).to_table()
     ids = sorted(t.column("walker").to_pylist())
-    assert ids == list(range(8))  # none lost, none duplicated
-    assert sorted(t.column("seed").to_pylist()) == list(range(8))
+    assert ids == list(range(12))  # none lost, none duplicated
+    assert sorted(t.column("seed").to_pylist()) == list(range(12))
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "complete" and len(man["sessions"]) == 2
     assert set(man["chunk_timings"]) == {"00000", "00001", "00002"}

@@ -7,6 +7,7 @@
 - ``configs/paper_2ms.toml`` (the legacy controller on a 2 ms step) walks 12 s.
 """
 
+import pytest
 import numpy as np
 
 from mjx_walk import config, engine
@@ -28,6 +29,7 @@ def test_paper_faithful_gait_is_the_papers_cycle():
         assert 0.8 <= r["heel_toe_per_step"] <= 1.2  # one transition a step (+1: the start)
 
 
+@pytest.mark.slow
 def test_legacy_controller_walks_10s_without_a_fall():
     engine.enable_compilation_cache()
     cfg = config.load("configs/paper_legacy.toml", [
@@ -46,6 +48,7 @@ def test_legacy_controller_walks_10s_without_a_fall():
     assert len({round(r["distance"], 4) for r in res.rows}) > 1
 
 
+@pytest.mark.slow
 def test_paper_2ms_walks_on_the_2ms_step():
     """configs/paper_2ms.toml (2 ms physics step): 4 seeds, 12 s of the paper's start, no fall."""
     engine.enable_compilation_cache()

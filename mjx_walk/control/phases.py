@@ -10,6 +10,7 @@ STAND (standing still before the manual start) ends into a pushing DSP at ``star
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from mjx_walk.control import push as push_law
@@ -82,6 +83,13 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     changed = changed & ~stand
     # Swing memory on lift-off: the trailing leg (other) becomes the swing leg.
     new_p0 = s.joint_anchor[jnp.asarray(idx.ankle_pitch)[other]]
+    # A push's end is the change of its end cause from "running": one value (behind a barrier)
+    # decides both the stored cause and the end flag. Computed apart, XLA:CPU once set a push's
+    # cause without its end flag in the chunked rollout (the metrics missed that push, the
+    # frames showed it; tests/test_metrics.py), which a tick-by-tick run did not.
+    push_cause = jax.lax.optimization_barrier(jnp.where(
+        push_stop, cause, jnp.where(lip_done | start, PUSH_RUNNING, st.push_cause)).astype(jnp.int32))
+    push_end = (st.push_cause == PUSH_RUNNING) & (push_cause != PUSH_RUNNING)
     return st.replace(
         phase=phase.astype(jnp.int32), stance=stance.astype(jnp.int32),
         step=st.step + touchdown.astype(jnp.int32),
@@ -100,9 +108,8 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
         swing_tar0=jnp.where(liftoff, tar_lead, st.swing_tar0),
         swing_p0=jnp.where(liftoff, new_p0, st.swing_p0),
         new_step=touchdown,
-        push_cause=jnp.where(push_stop, cause,
-                             jnp.where(lip_done | start, PUSH_RUNNING, st.push_cause)).astype(jnp.int32),
-        push_end=push_stop,
-        push_time=jnp.where(push_stop, t_in, st.push_time),
+        push_cause=push_cause,
+        push_end=push_end,
+        push_time=jnp.where(push_end, t_in, st.push_time),
         tar_push0=jnp.where(lip_done | start, tar_lead, st.tar_push0),
     )

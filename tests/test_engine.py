@@ -96,7 +96,7 @@ def test_duration_is_data_and_batches_are_padded(engine, small_cfg):
     assert all(abs(row["time"] - 0.136) < 1e-6 for row in r.rows)  # the last tick's time
     r4 = engine.run(engine.batch_params(small_cfg, 4), 0.137)
     assert engine.compile_count == n
-    assert r4.rows[:3] == r.rows  # walkers 0-2 bit for bit with a real fourth walker instead of padding
+    np.testing.assert_equal(r4.rows[:3], r.rows)  # walkers 0-2 bit for bit, a real fourth walker instead of padding
 
 
 def test_batch_params_is_one_host_build_per_batch(engine, small_cfg):

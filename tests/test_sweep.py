@@ -177,7 +177,7 @@ def swept(eng, tmp_path_factory):
 
 def test_sweep_rows_one_per_walker_and_one_compilation(swept):
     s, out, res, compiles = swept
-    assert s.n_walkers == 5 and res.chunks == 2 and res.ran == [0, 1]  # 3 + (2 padded to 3)
+    assert s.n_walkers == 5 and res.chunks == 2 and res.ran == [0, 1]  # 4 + (1 padded to 4)
     assert compiles == 1 and res.compile_count == 1  # the padded chunk did not recompile
     files = sorted(p.name for p in (out / "chunks").iterdir())
     assert files == ["chunk-00000.parquet", "chunk-00001.parquet"]  # no temp files left
@@ -196,7 +196,7 @@ def test_sweep_rows_one_per_walker_and_one_compilation(swept):
     man = json.loads((out / "manifest.json").read_text())
     assert man["walkers"] == 5 and man["chunk_size"] == B and man["status"] == "complete"
     assert set(man["chunk_timings"]) == {"00000", "00001"}
-    assert man["chunk_timings"]["00001"]["padded"] == 1
+    assert man["chunk_timings"]["00001"]["padded"] == 2 * B - 5
     assert {"mujoco", "mjx", "jax", "numpy", "pyarrow"} <= set(man["versions"])
     assert man["device"] and "revision" in man["git"] and man["spec_text"].startswith(TINY)
     assert man["base_config"]["scenario"]["duration"] == 0.3
@@ -228,7 +228,7 @@ def test_rerun_skips_and_a_changed_spec_is_refused(swept, eng, tmp_path, capsys)
     s, out, _, _ = swept
     again = sweep.run_sweep(s, out, engine=eng)
     assert again.ran == [] and again.skipped == [0, 1]
-    with pytest.raises(sweep.SweepError, match="--batch 3"):
+    with pytest.raises(sweep.SweepError, match=f"--batch {B}"):
         sweep.run_sweep(s, out, batch=2, engine=eng)
     changed = tmp_path / "changed.toml"
     changed.write_text(TINY + SWEEP5.replace("[2.0]", "[2.5]"))

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import hmac
 import json
 import os
 import pickle
@@ -204,12 +205,57 @@ def miss_reason(static: Any) -> str | None:
     return "new " + ", ".join(PART_NAMES.get(k, k) + small(k) for k in best)
 
 
+KEY_FILE = ".key"  # in the program store: 32 random bytes, readable by its owner only
+
+
+def _secret() -> bytes | None:
+    """This store's signing key (created on first use, mode 0600); ``None`` if it is not
+    private to this user (then nothing is stored or loaded)."""
+    d = get_dir()
+    if d is None:
+        return None
+    path = os.path.join(d, KEY_FILE)
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "wb") as f:
+            f.write(os.urandom(32))
+    except FileExistsError:
+        pass
+    except OSError:
+        return None
+    try:
+        st = os.stat(path)
+        if st.st_uid != os.getuid() or st.st_mode & 0o077:
+            return None
+        with open(path, "rb") as f:
+            key = f.read()
+    except OSError:
+        return None
+    return key if len(key) == 32 else None
+
+
+def _authentic(payload: bytes, sidecar: str) -> bool:
+    """Whether ``payload`` carries this store's HMAC-SHA256 in its JSON sidecar."""
+    key = _secret()
+    if key is None:
+        return False
+    try:
+        with open(sidecar) as f:
+            mac = json.load(f)["hmac"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    return isinstance(mac, str) and hmac.compare_digest(mac, hmac.new(key, payload, hashlib.sha256).hexdigest())
+
+
 def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, str]:
     """``fn.lower(*args).compile()``, or the stored executable of the same key.
 
     Returns the compiled callable and ``"hit"``, ``"miss"`` (compiled and stored), ``"off"``
-    (no directory), ``"unsupported"`` (this program cannot be serialised) or ``"unstored"`` (JAX's
-    cache supplied it; see the module docstring).
+    (no directory), ``"unsupported"`` (this program cannot be serialised), ``"unstored"`` (JAX's
+    cache supplied it; see the module docstring) or ``"unsigned"`` (the store's key is missing or
+    readable by others: nothing stored). A stored file is unpickled only after its HMAC-SHA256
+    (keyed by the store's private ``.key``, in the JSON sidecar) checks out, so a file planted in
+    the folder is recompiled over, never run.
     """
     d = get_dir()
     if d is None:
@@ -218,9 +264,12 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
     path = os.path.join(d, k + ".exe")
     if os.path.exists(path):
         try:
-            _prepare_runtime()
             with open(path, "rb") as f:
-                blob, in_tree, out_tree = pickle.load(f)
+                data = f.read()
+            if not _authentic(data, path[:-4] + ".json"):  # never unpickle what we did not write
+                raise ValueError("stored program not signed by this cache's key")
+            _prepare_runtime()
+            blob, in_tree, out_tree = pickle.loads(data)
             compiled = serialize_executable.deserialize_and_load(blob, in_tree, out_tree)
             os.utime(path)  # its last use, for trimming
             stats["hits"] += 1
@@ -237,8 +286,11 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
         payload = pickle.dumps(serialize_executable.serialize(compiled))
     except (ValueError, NotImplementedError, TypeError, pickle.PicklingError):
         return compiled, "unsupported"
-    for data, dest in ((json.dumps({"parts": parts(static)}).encode(), path[:-4] + ".json"),
-                       (payload, path)):
+    secret = _secret()
+    if secret is None:
+        return compiled, "unsigned"
+    side = {"parts": parts(static), "hmac": hmac.new(secret, payload, hashlib.sha256).hexdigest()}
+    for data, dest in ((json.dumps(side).encode(), path[:-4] + ".json"), (payload, path)):
         fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as f:

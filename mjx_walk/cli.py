@@ -86,7 +86,8 @@ def compile_note(eng) -> str:
     how = eng.exec_cache.get("segment")
     return {"hit": "loaded from the program store", "miss": "compiled (now stored)",
             "off": "compiled (program store off)", "unstored": "compiled (via JAX's cache)",
-            "unsupported": "compiled (cannot be stored)"}.get(how, "compiled")
+            "unsupported": "compiled (cannot be stored)",
+            "unsigned": "compiled (not stored: the store's key is not private)"}.get(how, "compiled")
 
 
 def cmd_run(a) -> int:

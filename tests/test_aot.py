@@ -82,6 +82,40 @@ def test_broken_file_is_recompiled_and_replaced(exec_dir):
     assert not [f for f in os.listdir(exec_dir) if f.endswith(".tmp")]
 
 
+class _Planted:
+    """A pickle that runs code when loaded (what a planted cache file could do)."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_planted_file_is_never_unpickled(exec_dir, tmp_path):
+    """A file put into the store by someone else (no valid HMAC) is recompiled over, not run."""
+    import pickle
+
+    static = ("toy", 9)
+    aot.compile_cached(_fn(), _args(), static)
+    (path,) = [os.path.join(exec_dir, f) for f in os.listdir(exec_dir) if f.endswith(".exe")]
+    marker = tmp_path / "ran"
+    with open(path, "wb") as f:
+        pickle.dump(_Planted(str(marker)), f)
+    errors = aot.stats["errors"]
+    assert aot.compile_cached(_fn(), _args(), static)[1] == "miss"
+    assert not marker.exists() and aot.stats["errors"] == errors + 1
+    assert aot.compile_cached(_fn(), _args(), static)[1] == "hit"  # the rewritten file is signed
+    key = os.path.join(exec_dir, aot.KEY_FILE)
+    assert os.stat(key).st_mode & 0o777 == 0o600
+    os.chmod(key, 0o644)  # a key others can read signs nothing: the store degrades to compiling
+    try:
+        assert aot.compile_cached(_fn(), _args(), static)[1] in ("miss", "unsigned")
+        assert aot.compile_cached(_fn(), _args(), ("toy", 10))[1] == "unsigned"
+    finally:
+        os.chmod(key, 0o600)
+
+
 def test_off_by_environment_variable(exec_dir, monkeypatch):
     monkeypatch.setenv("MJX_WALK_EXEC_CACHE", "0")
     assert aot.compile_cached(_fn(), _args(), ("toy", 4))[1] == "off"
@@ -121,7 +155,7 @@ def test_fresh_process_loads_the_stored_walker(tmp_path):
     # loading is cheaper than tracing, lowering and compiling
     assert second["load_or_compile_s"] < first["load_or_compile_s"]
     stored = os.listdir(os.path.join(cache, "exec"))  # one cache root: <root>/exec beside <root>/jax
-    assert sorted(f[-4:] for f in stored) == [".exe", ".exe", "json", "json"]
+    assert sorted(f[-4:] for f in stored if f != aot.KEY_FILE) == [".exe", ".exe", "json", "json"]
     assert os.path.isdir(os.path.join(cache, "jax"))
     assert not os.path.exists(cache + "-exec")
 

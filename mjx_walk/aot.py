@@ -103,7 +103,10 @@ def set_dir(path: str | None) -> None:
     global _DIR
     _DIR = path
     if path:
-        os.makedirs(path, exist_ok=True)
+        try:
+            os.makedirs(path, exist_ok=True)
+        except OSError:  # not creatable (a file there, no permission): no store
+            _DIR = None
 
 
 def get_dir() -> str | None:
@@ -291,15 +294,18 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
         return compiled, "unsigned"
     side = {"parts": parts(static), "hmac": hmac.new(secret, payload, hashlib.sha256).hexdigest()}
     for data, dest in ((json.dumps(side).encode(), path[:-4] + ".json"), (payload, path)):
-        fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+        tmp = None
         try:
+            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
             os.replace(tmp, dest)
-        except OSError:
-            if os.path.exists(tmp):
+        except OSError:  # a read-only or full store: the program still runs, from memory
+            if tmp and os.path.exists(tmp):
                 os.unlink(tmp)
-    trim(d)
+            return compiled, "unstored"
+    with contextlib.suppress(OSError):
+        trim(d)
     return compiled, "miss"
 
 

@@ -31,7 +31,17 @@ def enable_compilation_cache(root: str | None = None) -> str:
 
     root = os.path.abspath(root or cache_root())
     path = os.path.join(root, "jax")
-    os.makedirs(path, exist_ok=True)
+    try:
+        os.makedirs(path, exist_ok=True)
+        if not os.access(path, os.W_OK):
+            raise PermissionError(path)
+    except OSError as e:  # a file in the way, a read-only place: compile in memory, say so once
+        import sys
+
+        print(f"mjx-walk: warning: cache folder {root} is not usable ({e.__class__.__name__}); "
+              f"compiling in memory (set MJX_WALK_CACHE to a writable folder)", file=sys.stderr)
+        aot.set_dir(None)
+        return root
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)

@@ -43,3 +43,18 @@ def test_importing_runtime_imports_neither_jax_nor_mujoco():
     code = "import sys; import mjx_walk.runtime, mjx_walk.progress, mjx_walk.cli; print('jax' in sys.modules, 'mujoco' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.split() == ["False", "False"], r.stderr
+
+
+def test_unusable_cache_folder_warns_and_runs_in_memory(tmp_path, monkeypatch, capsys):
+    """MJX_WALK_CACHE naming a file: one warning, no store, no traceback."""
+    from mjx_walk import aot
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    old = aot._DIR
+    try:
+        runtime.enable_compilation_cache(str(blocker))
+        assert aot.get_dir() is None
+        assert "is not usable" in capsys.readouterr().err
+    finally:
+        aot.set_dir(old)

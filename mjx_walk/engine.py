@@ -1,9 +1,11 @@
-"""Batched rollouts: one jitted segment function; ``lax.scan`` over control ticks, MJX substeps
-inside a tick, one ``vmap`` over walkers. Metrics accumulate online (O(walkers) memory); a
-decimated trajectory is captured only for the first ``record`` walkers.
+"""Batched rollouts: one jitted segment function (a traced number of fixed-length chunks of
+control ticks), MJX substeps inside a tick, one ``vmap`` over walkers. The run's length, the
+recording rate, gains and scenario values are data; a program is one (batch-size bucket,
+recorded-walker bucket) of one ``[robot]``/``[sim]``. Metrics accumulate online (O(walkers)
+memory); a decimated trajectory is captured only for the first ``record`` walkers.
 
-The host loop in :meth:`Engine.run` only strings segments together (for progress reports); it
-never reads values inside a segment.
+The host loop in :meth:`Engine.run` only strings 1 s segments together (for progress reports and
+Ctrl-C); it never reads values inside a segment.
 """
 
 from __future__ import annotations

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import os
 import sys
 import time
@@ -28,27 +27,6 @@ def _load_config(path, sets):
         return config.load(path, sets)
     except configio.ConfigError as e:
         raise UsageError(f"config error: {e}") from None
-
-
-def json_safe(v):
-    """``v`` with NaN and infinities as ``None`` (standard JSON: null) and numpy scalars as Python."""
-    if isinstance(v, dict):
-        return {k: json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [json_safe(x) for x in v]
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
-        v = v.item()
-    if isinstance(v, float) and (v != v or v in (float("inf"), float("-inf"))):
-        return None
-    return v
-
-
-def write_json(path: str, obj) -> None:
-    """Standard JSON (null for NaN), written to a temporary name and renamed."""
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(json_safe(obj), f, indent=1, allow_nan=False, default=str)
-    os.replace(tmp, path)
 
 
 def format_table(rows: list[dict], cols: list[str]) -> str:
@@ -151,7 +129,9 @@ def cmd_run(a) -> int:
             "walkers": res.rows, "wall_s": res.wall_s, "compile_s": res.compile_s,
             "program": eng.exec_cache.get("segment"), "ticks": res.ticks, "simulated_s": t_done,
             "interrupted": interrupted, "device": str(jax.devices()[0])}
-    write_json(os.path.join(out, "metrics.json"), meta)
+    from mjx_walk.sweep import write_json_atomic
+
+    write_json_atomic(os.path.join(out, "metrics.json"), meta)
     if res.frames is not None:
         import numpy as np
 

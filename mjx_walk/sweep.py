@@ -463,11 +463,25 @@ def _tmp_name(final: Path) -> Path:
     return final.with_name(f".{final.name}.{os.getpid()}.tmp")
 
 
+def json_safe(v):
+    """``v`` with NaN and infinities as ``None`` (standard JSON: null) and numpy scalars as Python."""
+    if isinstance(v, dict):
+        return {k: json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_safe(x) for x in v]
+    if isinstance(v, np.generic) or (isinstance(v, np.ndarray) and v.ndim == 0):
+        v = v.item()
+    if isinstance(v, float) and (v != v or v in (float("inf"), float("-inf"))):
+        return None
+    return v
+
+
 def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write JSON to a temp name in the same folder, fsync, rename over ``path``."""
+    """Write standard JSON (null for NaN) to a temp name in the same folder, fsync, rename over ``path``."""
+    path = Path(path)
     tmp = _tmp_name(path)
     with open(tmp, "w") as f:
-        json.dump(obj, f, indent=1, default=_json_default)
+        json.dump(json_safe(obj), f, indent=1, allow_nan=False, default=_json_default)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)

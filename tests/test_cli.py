@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from mjx_walk import cli, config, configio
+from mjx_walk import cli, config, configio, sweep
 
 
 def run_cli(*args, cwd=None):
@@ -145,7 +145,7 @@ def test_help_and_version_are_fast():
 
 
 def test_json_safe_writes_null():
-    assert cli.json_safe({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float32(2.5)}) == \
+    assert sweep.json_safe({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float32(2.5)}) == \
         {"a": None, "b": [1.0, None], "c": 2.5}
 
 

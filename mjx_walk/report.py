@@ -335,7 +335,7 @@ def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int =
 
 # --------------------------------------------------------------------------- Fig. 7
 
-DSP_PHASE = 3
+LIP_PHASE, DSP_PHASE = 2, 3  # mjx_walk.control.state
 
 
 def _series(frames, name: str):
@@ -348,6 +348,11 @@ def _series(frames, name: str):
             v = getattr(v, part)
     a = np.asarray(v)
     return a[:, 0] if a.ndim >= 2 else a
+
+
+def _frame_field(frames, name: str):
+    """All recorded walkers' series of a Frame field, shaped (n_frames, n_recorded, ...)."""
+    return frames[name] if isinstance(frames, Mapping) else getattr(frames, name)
 
 
 def _empty(ax, msg: str):
@@ -375,7 +380,7 @@ def fig7(frames, cfg, path) -> Path:
     fig = _figure(12, 11)
     axs = fig.subplots(3, 2).ravel()
     titles = ["(a) speed vs target", "(b) step length", "(c) desired push force f(i)",
-              "(d) push force over two steps", "(e) push magnitude in one double support",
+              "(d) push force over two steps", "(e) both feet from landing to lift-off",
               "(f) push direction error"]
     for ax, t in zip(axs, titles):
         ax.set_title(t, fontsize=10, loc="left")
@@ -446,9 +451,9 @@ def fig7(frames, cfg, path) -> Path:
     ax.set_xlabel("time, s")
     ax.set_ylabel("push force, N")
 
-    # (e) one double support
+    # (e) one landing + double support (LIP, DSP): both legs' ground reactions, the paper's Fig. 7e
     ax = axs[4]
-    runs = [r for r in _runs(phase == DSP_PHASE) if r[1] < t.size]  # complete DSPs only
+    runs = [r for r in _runs((phase == LIP_PHASE) | (phase == DSP_PHASE)) if r[1] < t.size]  # complete ones
     pushed = [r for r in runs if (f_des[r[0]:r[1]] > 0).any()]
     pick = (pushed or runs or [None])[-1]
     if pick is None:
@@ -457,15 +462,20 @@ def fig7(frames, cfg, path) -> Path:
         a, b = pick
         b = min(b + 1, t.size)  # include the frame that ends it
         tm = (t[a:b] - t[a]) * 1e3
-        ax.plot(tm, f_des[a:b], "o-", ms=3, drawstyle="steps-post", label="desired f_des")
-        ax.plot(tm, f_act[a:b], "s-", ms=3, label="actual")
+        lead = _series(frames, "stance").astype(int)[a]  # the landing leg leads
+        ff = np.linalg.norm(np.asarray(_frame_field(frames, "foot_force"))[a:b, 0], axis=-1)  # (n, 2)
+        ax.plot(tm, f_des[a:b], drawstyle="steps-post", color="k", lw=1.0, label="desired push f_des")
+        ax.plot(tm, ff[:, lead], "o-", ms=2.5, label="leading foot |GRF|")
+        ax.plot(tm, ff[:, 1 - lead], "s-", ms=2.5, label="trailing foot |GRF|")
+        for r0, r1 in _runs(phase[a:b] == DSP_PHASE):
+            ax.axvspan(tm[r0], tm[min(r1, len(tm) - 1)], color="C2", alpha=0.12, lw=0)
         ax.legend(fontsize=8)
-        ax.set_xlabel(f"time in the DSP at t = {t[a]:.2f} s, ms")
+        ax.set_xlabel(f"time from the landing at t = {t[a]:.2f} s, ms (DSP shaded)")
         if b - a < 6:
             ax.text(0.02, 0.95, f"only {b - a} frames in this DSP (recorded every "
                     f"{dt_rec * 1e3:.0f} ms): raise output.record_hz", transform=ax.transAxes,
                     fontsize=8, va="top", color="0.3")
-    ax.set_ylabel("push force, N")
+    ax.set_ylabel("force, N")
 
     # (f) push direction error while pushing on a loaded foot
     ax = axs[5]

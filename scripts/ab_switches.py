@@ -26,9 +26,11 @@ VARIANTS = {
     "comp_full_waist": {"comp_full_waist": 1.0},
     "k_speed_place=0.2": {"k_speed_place": 0.2},
     "land_from_com": {"land_from_com": 1.0},
-    "push on a 0.12 s clock": {"push_end_frac": 1.0, "push_max_time": 0.12, "push_min_time": 10.0},
+    "push on a 0.12 s clock": {"push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0},
+    "torso lean 0.03 rad": {"torso_pitch": 0.03},
     "all departures": {"flat_foot": 1.0, "comp_full_waist": 1.0, "k_speed_place": 0.2, "land_from_com": 1.0,
-                       "push_end_frac": 1.0, "push_max_time": 0.12, "push_min_time": 10.0},
+                       "push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0,
+                       "torso_pitch": 0.03},
 }
 
 

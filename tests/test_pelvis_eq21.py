@@ -46,10 +46,10 @@ def scene():
 
 def _torques(scene, full):
     m, d, idx, s = scene
-    cfg = dataclasses.replace(ControllerConfig(), comp_full_waist=float(full), push_end_frac=0.0,
+    cfg = dataclasses.replace(ControllerConfig(), comp_full_waist=float(full), push_sweep=1.0,
                               push_min_time=10.0, push_max_time=10.0)
     st = initial_state(150.0).replace(phase=jnp.int32(DSP), pushing=jnp.asarray(True),
-                                      tar_push0=jnp.float32(10.0))
+                                      tar_push0=jnp.float32(10.0), step=jnp.int32(3))
     out, st2 = jax.jit(lambda p, st, s: control_step(p, st, s, jnp.float32(1.0), jnp.float32(0.8), idx, 1e-3))(
         to_params(cfg), st, s)
     assert int(st2.phase) == DSP and bool(st2.pushing) and float(out.f_des) == pytest.approx(150.0)

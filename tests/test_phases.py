@@ -128,12 +128,15 @@ def _pushing(t0=0.0, tar0=-0.12, step=3):
                                         t_phase=jnp.float32(t0), tar_push0=jnp.float32(tar0))
 
 
-@pytest.mark.parametrize("frac", [0.3, 0.6])
-def test_push_ends_on_the_tar_event(idx, frac):
-    p = params(push_end_frac=frac)
+@pytest.mark.parametrize("sweep,tar0", [(0.03, -0.12), (0.06, -0.12), (0.05, 0.07)])
+def test_push_ends_on_the_tar_event(idx, sweep, tar0):
+    """The push ends once TAR has swept push_sweep since it began, whatever TAR's sign then."""
+    p = params(push_sweep=sweep)
     s = sensors(heel_force=[300.0, 50.0], toe_force=[0.0, 150.0])
-    end = (1 - frac) * -0.12
-    st = run(p, _pushing(), s, 0.05, idx, tar=end - 0.005)
+    end = tar0 + sweep
+    st = run(p, _pushing(tar0=tar0), s, 0.001, idx, tar=tar0 + 0.001)  # just begun: keeps pushing
+    assert bool(st.pushing)
+    st = run(p, _pushing(tar0=tar0), s, 0.05, idx, tar=end - 0.005)
     assert bool(st.pushing)
     st = run(p, st, s, 0.06, idx, tar=end + 0.005)
     assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR and bool(st.push_end)
@@ -142,10 +145,10 @@ def test_push_ends_on_the_tar_event(idx, frac):
 
 
 def test_the_start_push_runs_until_the_mass_centre_is_over_the_leading_heel(idx):
-    """Step 0 (the push out of STAND) ends on start_push_end_frac, not push_end_frac."""
-    p = params(push_end_frac=0.3, start_push_end_frac=1.0)
+    """Step 0 (the push out of STAND) ends on start_push_tar, not on push_sweep."""
+    p = params(push_sweep=0.03, start_push_tar=0.0)
     s = sensors(heel_force=[300.0, 50.0], toe_force=[0.0, 150.0])
-    st = run(p, _pushing(step=0), s, 0.05, idx, tar=-0.02)  # past the walking share, not over the heel
+    st = run(p, _pushing(step=0), s, 0.05, idx, tar=-0.02)  # past the walking sweep, not over the heel
     assert bool(st.pushing)
     st = run(p, st, s, 0.06, idx, tar=0.001)
     assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR

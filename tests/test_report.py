@@ -129,9 +129,14 @@ def fake_frames(n=600, steps=True, dt=0.01):
     col = lambda a: np.asarray(a)[:, None]  # (n_frames, n_recorded=1)
     out = SimpleNamespace(f_des=col(f_des), f_push_actual=col(f_des * 0.9 + 2),
                           push_dir_err=col(np.where(f_des > 0, 0.1, 0.0)))
+    stance = step % 2
+    foot = np.zeros((n, 1, 2, 3))
+    foot[np.arange(n), 0, stance, 2] = 250.0  # the leading foot carries the weight
+    foot[np.arange(n), 0, 1 - stance, 2] = np.where(phase == 3, f_des * 0.9, 0.0)  # the pushing foot
     return SimpleNamespace(t=col(t), step=col(step), phase=col(phase), v_target=col(0.5 + 0 * t),
                            v_torso=col(0.5 + 0.05 * np.sin(6 * t)), v_step=col(0.48 + 0.01 * step),
-                           step_length=col(0.3 + 0.001 * step), f_step=col(60.0 + step), out=out)
+                           step_length=col(0.3 + 0.001 * step), f_step=col(60.0 + step),
+                           stance=col(stance), foot_force=foot, out=out)
 
 
 @pytest.mark.parametrize("kind", ["walking", "no_steps", "none", "npz_mapping"])
@@ -144,7 +149,7 @@ def test_fig7_draws_all_panels_or_notes(tmp_path, kind):
     if kind == "npz_mapping":  # flat names as `mjx-walk run` saves trajectory.npz
         fr = fake_frames(n=40)
         frames = {k: getattr(fr, k) for k in ("t", "step", "phase", "v_target", "v_torso", "v_step",
-                                              "step_length", "f_step")}
+                                              "step_length", "f_step", "stance", "foot_force")}
         frames.update({f"out.{k}": getattr(fr.out, k) for k in ("f_des", "f_push_actual", "push_dir_err")})
     p = report.fig7(frames, cfg, tmp_path / "fig7.png")
     assert p.read_bytes()[:8] == PNG and p.stat().st_size > 20000

@@ -1,14 +1,17 @@
 """The controllers walk (CPU, a few walkers with different seeds, a few seconds).
 
 - ``configs/paper.toml`` (the paper's method): the gait is the paper's cycle (sensor-ended pushes,
-  heel then toe support, one heel -> toe transition per step) for its first seconds. It does not
-  yet walk every seed for 200 s (docs/results.md); this test checks what it does reliably.
+  heel then toe support, one heel -> toe transition per step) for its first seconds, and the push,
+  not the gait, sets the speed: without it the walker runs below the target, with it on target.
 - ``configs/paper_legacy.toml`` (every departure on: the controller before the audit) walks 10 s.
 - ``configs/paper_2ms.toml`` (the legacy controller on a 2 ms step) walks 12 s.
 """
 
-import pytest
+import dataclasses
+
+import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from mjx_walk import config, engine
 
@@ -27,6 +30,29 @@ def test_paper_faithful_gait_is_the_papers_cycle():
         # paper_legacy.toml: about 0.01 / 0.01 / 0.98)
         assert r["ssp_heel_share"] > 0.08 and r["ssp_toe_share"] > 0.5 and r["ssp_flat_share"] < 0.08, r
         assert 0.8 <= r["heel_toe_per_step"] <= 1.2  # one transition a step (+1: the start)
+
+
+def test_the_push_sets_the_speed():
+    """Target 0.8 m/s, kicked at 0.69: two walkers with the eq. (3) push, two with it off (k1 = k2 =
+    f(0) = 0). Without the push the gait settles at its own speed, well below the target; with it
+    the per-step speed is on target. (The walker of paper_legacy.toml ran at its own ~0.84 m/s with
+    f(i) = 0: the push regulated nothing.)"""
+    engine.enable_compilation_cache()
+    cfg = config.load("configs/paper.toml", [
+        "scenario.walkers=4", "scenario.duration=12.0", "scenario.init_noise=0.01", "scenario.seed=100",
+        "scenario.speed_profile=[[0.0, 0.8]]", "scenario.steady_start=6.0"])
+    eng = engine.Engine(cfg)
+    params = eng.batch_params(cfg)
+    on = jnp.asarray([1.0, 1.0, 0.0, 0.0], jnp.float32)  # walkers 2, 3: no push
+    ctrl = dataclasses.replace(params.ctrl, **{k: getattr(params.ctrl, k) * on for k in ("k1", "k2", "f_init")})
+    res = eng.run(params.replace(ctrl=ctrl), cfg.scenario.duration)
+    for r in res.rows:
+        assert not r["fell"] and r["steady_steps"] >= 10, r
+    for r in res.rows[:2]:  # push on: within 3 % on average, no step off by more than 8 %
+        assert abs(r["speed_err_mean"]) < 0.03 and r["speed_err_max"] < 0.08, r
+        assert r["push_impulse_ratio"] > 0.1  # the push is really there
+    for r in res.rows[2:]:  # push off: the gait's own speed, at least 10 % slow
+        assert r["speed_err_mean"] < -0.10, r
 
 
 @pytest.mark.slow

@@ -18,19 +18,19 @@ class ControllerConfig:
     """Gains of every law; each field is a scalar that a sweep may batch."""
 
     # Ground push, eq. (2)-(6): f(i) = f(i-1) + (k1+k2) e(i-1) - k2 e(i-2).
-    k1: float = 150.0  # N per (m/s), = k_p
-    k2: float = 30.0  # N per (m/s), = k_d / T
-    f_init: float = 100.0  # f(0), N
+    k1: float = 115.0  # N per (m/s), = k_p
+    k2: float = 26.0  # N per (m/s), = k_d / T
+    f_init: float = 150.0  # f(0), N
     f_min: float = 0.0  # lower bound of the push magnitude, N
-    push_end_frac: float = 0.3  # the push ends when TAR over the leading heel has risen by this share of its (negative) value at the push's start toward 0 (sensor event)
+    push_sweep: float = 0.022  # the push ends when TAR over the leading heel has risen by this much since the push began, rad (sensor event)
     push_min_time: float = 0.02  # the trailing foot's lift-off ends the push only after this, s
     push_max_time: float = 0.30  # guard: longest push in one double support, s (ends on the timer)
     push_lead_force: float = 0.0  # switch (not the paper's): push only while the leading foot carries more than this, N (0: off)
     # Torso orientation, eq. (14)-(18).
     kp_torso: float = 400.0  # N m/rad
     kd_torso: float = 40.0  # N m s/rad
-    k_vf: float = 1.5  # virtual force field multiple of gravity (>= 1)
-    torso_pitch: float = 0.03  # desired forward lean of the torso, rad
+    k_vf: float = 1.7  # virtual force field multiple of gravity (>= 1)
+    torso_pitch: float = 0.0  # desired forward lean of the torso, rad (0: upright, the paper's VI)
     # Pelvis orientation at the stance hip, eq. (19)-(22).
     kp_pelvis: float = 500.0  # N m/rad
     kd_pelvis: float = 50.0  # N m s/rad
@@ -41,11 +41,11 @@ class ControllerConfig:
     kp_knee: float = 600.0  # N m/rad
     kd_knee: float = 20.0  # N m s/rad
     # Swing leg as a function of TAR (ours, see docs/controller.md).
-    kp_swing: float = 300.0  # N m/rad
-    kd_swing: float = 15.0  # N m s/rad
+    kp_swing: float = 310.0  # N m/rad
+    kd_swing: float = 32.0  # N m s/rad
     swing_height: float = 0.06  # foot clearance at mid swing, m
-    step_length0: float = 0.10  # step length at zero speed, m (short steps: short SSP, less lateral divergence)
-    step_length_gain: float = 0.20  # extra step length per m/s of average speed, s
+    step_length0: float = 0.065  # step length at zero speed, m (short steps: less impact loss, short SSP)
+    step_length_gain: float = 0.16  # extra step length per m/s of average speed, s
     k_speed_place: float = 0.0  # switch (not the paper's): landing shift per m/s of speed above target, a second speed loop, s (0: off)
     land_from_com: float = 0.0  # switch (not the paper's): > 0.5 lands half a step ahead of the mass centre instead of one step ahead of the stance ankle
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
@@ -79,7 +79,7 @@ class ControllerConfig:
     lip_max_time: float = 0.05  # longest landing-impact phase, s
     min_swing_time: float = 0.15  # touchdown not accepted before this, s
     start_time: float = 0.5  # standing start: the manual start command (first push) at this time, s
-    start_push_end_frac: float = 1.0  # standing start: push_end_frac of the first push (1: push until the mass centre is over the leading heel)
+    start_push_tar: float = 0.0  # standing start: the first push ends when TAR over the leading heel reaches this, rad (0: the mass centre over the heel)
     # Standing test: > 0.5 holds the machine in DSP (both feet down, no push, no lift-off).
     stand_only: float = 0.0
     kp_stand: float = 600.0  # standing test: ankle-pitch torque per m of COM ahead of mid-feet, N m/m
@@ -89,15 +89,14 @@ class ControllerConfig:
         """Refuse gains that cannot make sense."""
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch"):  # may be < 0
+            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch", "start_push_tar"):  # may be < 0
                 continue
             if v < 0:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")
         if self.k_vf < 1.0:
             raise ValueError(f"k_vf must be >= 1 (the paper's k_vf >= 1), got {self.k_vf}")
-        for name in ("push_end_frac", "start_push_end_frac"):
-            if getattr(self, name) > 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if abs(self.start_push_tar) > 1.0:
+            raise ValueError(f"start_push_tar must be within [-1, 1] rad, got {self.start_push_tar}")
         if self.f_liftoff >= self.f_contact:
             raise ValueError("f_liftoff must be below f_contact (hysteresis)")
 

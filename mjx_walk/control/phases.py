@@ -2,8 +2,8 @@
 
 SSP on the heel -> SSP on the toe (the load passes to the toe line) -> touchdown of the swing
 foot -> LIP (until the leading foot's force passes its peak) -> DSP: the trailing leg pushes
-until TAR over the leading heel has risen by ``push_end_frac`` of its value at the push's start
-toward 0 (TAR is the phase variable) or the trailing foot lifts off (timer
+until TAR over the leading heel has risen by ``push_sweep`` since the push began (TAR is the
+phase variable) or the trailing foot lifts off (timer
 ``push_max_time`` only as a guard), then lifts -> its lift-off starts the SSP on the other leg.
 STAND (standing still before the manual start) ends into a pushing DSP at ``start_time``.
 """
@@ -58,8 +58,10 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     # the next SSP.
     in_dsp = st.phase == DSP
     pushing_now = in_dsp & st.pushing
-    frac = jnp.where(st.step == 0, p.start_push_end_frac, p.push_end_frac)  # step 0: the start push
-    end_tar = tar_lead >= (1.0 - frac) * st.tar_push0
+    # Step 0 (the push out of STAND) runs until TAR reaches start_push_tar (the mass centre over
+    # the leading heel); a walking push until TAR has swept push_sweep since it began.
+    tar_end = jnp.where(st.step == 0, p.start_push_tar, st.tar_push0 + p.push_sweep)
+    end_tar = tar_lead >= tar_end
     end_lift = (f_other < p.f_liftoff) & (t_in > p.push_min_time)
     end_timer = t_in > p.push_max_time
     push_stop = pushing_now & (end_tar | end_lift | end_timer)

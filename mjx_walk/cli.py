@@ -216,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Subcommands that live in their own edge modules (each has register(subparsers)).
     import importlib
 
-    for name in ("sweep_cli", "view_cli", "bench"):
+    for name in ("sweep_cli", "view_cli", "bench", "ledger_cli"):
         try:
             mod = importlib.import_module(f"mjx_walk.{name}")
         except ModuleNotFoundError as e:

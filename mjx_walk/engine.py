@@ -94,6 +94,7 @@ class Frame:
 
     t: jax.Array
     qpos: jax.Array
+    qvel: jax.Array  # (nv,) generalized velocities (the energy ledger needs them)
     xpos: jax.Array  # (nbody, 3)
     xquat: jax.Array  # (nbody, 4) wxyz
     phase: jax.Array
@@ -281,7 +282,7 @@ class Engine:
     def _frame(self, ws: WalkerState, s: Sensors, out: ControlOutput, v_t) -> Frame:
         d = ws.data
         return Frame(
-            t=ws.tick.astype(jnp.float32) * self.ctrl_dt, qpos=d.qpos, xpos=d.xpos, xquat=d.xquat,
+            t=ws.tick.astype(jnp.float32) * self.ctrl_dt, qpos=d.qpos, qvel=d.qvel, xpos=d.xpos, xquat=d.xquat,
             phase=ws.ctrl.phase, stance=ws.ctrl.stance, step=ws.ctrl.step, v_target=v_t,
             v_torso=s.torso_com_vel[1], v_step=ws.ctrl.v_avg, step_length=ws.ctrl.step_length,
             f_step=ws.ctrl.f_push, push_cause=ws.ctrl.push_cause, leg_gap=s.leg_gap,

@@ -174,6 +174,11 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     tau_flat = -p.kp_rocker * pitch_feet - p.kd_rocker * s.qd[ap]
     tau_stand_p = jnp.where(p.flat_foot > 0.5, 0.5 * tau_stand, tau_flat)
     tau = jnp.where(k.standing, tau.at[ap].set(tau_stand_p), tau.at[ap[lead]].add(tau_ap))
+    # Through the landing impact the trailing foot (the stance foot until touchdown, now on its
+    # toe) keeps its toe-support law, so it is still loaded when the push begins.
+    o = k.other
+    hold = (k.phase == LIP) & (p.lip_trail_hold > 0.5) & (p.flat_foot <= 0.5) & ~k.standing
+    tau = tau.at[ap[o]].add(jnp.where(hold, two_point_foot_torque(p, s, o, pitch_feet[o], True, idx), 0.0))
     # ... and both ankle rolls hold it laterally (an ankle-roll torque -tau pushes the leg to -X).
     tau_stand_x = -p.kp_stand * (s.com[0] - 0.5 * (s.sole_pos[0][0] + s.sole_pos[1][0])) \
         - p.kd_stand * s.torso_com_vel[0]

@@ -61,6 +61,7 @@ class ControllerConfig:
     flat_foot: float = 0.0  # switch (not the paper's): > 0.5 holds the stance sole level with a weak ankle (a point foot at the ankle) and lands the swing sole level
     kp_rocker: float = 1000.0  # two-point foot: stance ankle stiffness holding the sole perpendicular to the leg, N m/rad
     kd_rocker: float = 14.0  # N m s/rad
+    lip_trail_hold: float = 1.0  # > 0.5: through the landing impact the trailing ankle keeps its toe-support law, so the toe stays loaded into the push (ours; 0: limp, the toe popped up)
     k_pivot_ff: float = 0.7  # feed-forward share of the ground reaction's moment about the ankle, taken at the heel or toe (sub-phase)
     heel_strike_pitch: float = 0.0  # extra toe-up of the swing sole at landing, rad
     kp_ankle: float = 20.0  # flat_foot: N m/rad (foot flat tendency)

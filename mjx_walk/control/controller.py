@@ -153,7 +153,11 @@ def pelvis_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     # couple can carry (mu N x the contact points' half span), so the stance foot does not spin.
     lim = p.k_yaw_slip * idx.friction * jnp.maximum(k.f_lead, 0.0) * idx.contact_half_span
     tau_hip = tau_hip.at[0].set(jnp.where(p.k_yaw_slip > 0.0, jnp.clip(tau_hip[0], -lim, lim), tau_hip[0]))
-    return tau.at[hip[k.lead]].add(tau_hip), k
+    # Standing (STAND): both legs carry the pelvis, so both hips share its torque (the other hip
+    # would be limp: its push chain carries f = 0; the leading foot then unloaded within 0.25 s).
+    tau_hip_o = posture.hip_joint_torques(ax[hip[k.other]], tau_pel)
+    tau = tau.at[hip[k.lead]].add(jnp.where(k.standing, 0.5, 1.0) * tau_hip)
+    return tau.at[hip[k.other]].add(jnp.where(k.standing, 0.5 * tau_hip_o, 0.0)), k
 
 
 def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):

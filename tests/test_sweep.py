@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # holds the (3 walkers, 0.3 s) rollout once for all of them.
 TINY = '''
 seed = 4
-settings = { "scenario.duration" = 0.3, "scenario.init_noise" = 0.02 }
+settings = { "scenario.duration" = 0.3, "scenario.init_noise" = 0.02, "scenario.start" = "kick" }
 '''
 B = 4  # the chunk size: the conftest engine's batch bucket (one compiled program for both)
 
@@ -192,7 +192,7 @@ def test_sweep_rows_one_per_walker_and_one_compilation(swept):
                 "cost_of_transport", "steps", "diverged", "distance"):
         assert col in t.column_names
     dist = t.column("distance").to_pylist()
-    assert dist == sorted(dist) and dist[-1] - dist[0] > 0.05  # the swept start speed reached the walkers
+    assert dist == sorted(dist) and dist[-1] - dist[0] > 0.05  # the swept kick speed reached the walkers
     man = json.loads((out / "manifest.json").read_text())
     assert man["walkers"] == 5 and man["chunk_size"] == B and man["status"] == "complete"
     assert set(man["chunk_timings"]) == {"00000", "00001"}
@@ -208,7 +208,7 @@ def test_sweep_row_equals_a_single_walker_run(swept, eng, w):
     row = ds.dataset(str(out / "chunks")).to_table().filter(
         ds.field("walker") == w).to_pylist()[0]
     v = [0.2, 0.3, 0.4, 0.5, 0.6][w]
-    cfg = config.load(None, ["scenario.duration=0.3", "scenario.init_noise=0.02",
+    cfg = config.load(None, ["scenario.duration=0.3", "scenario.init_noise=0.02", "scenario.start=\"kick\"",
                              f"scenario.init_speed={v}", "controller.k_vf=2.0"])
     alone = eng.run(eng.stack([eng.params_from_config(cfg, w)]), 0.3).rows[0]
     assert row["seed"] == w

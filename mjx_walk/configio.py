@@ -120,8 +120,20 @@ def _all_names(cls: type, prefix: str = "") -> list[str]:
     return names
 
 
+# Keys that were replaced by a setting of another meaning: the error says what replaces them
+# rather than the nearest spelling.
+RETIRED = {
+    "controller.push_end_frac": "controller.push_sweep (the push now ends when TAR has risen by "
+                                "this many rad since it began, not by a share of its start value)",
+    "controller.start_push_end_frac": "controller.start_push_tar (the standing start's first push "
+                                      "ends when TAR over the leading heel reaches this, rad)",
+}
+
+
 def _unknown_key(full: str, siblings: Iterable[str], prefix: str, root: tuple[type, str]) -> ConfigError:
     """Build an 'unknown key' error with the closest sibling or dotted-name suggestion."""
+    if full in RETIRED:
+        return ConfigError(f"{full!r} was retired; use {RETIRED[full]}", full)
     siblings = list(siblings)
     last = full.rsplit(".", 1)[-1]
     names = _all_names(*root)

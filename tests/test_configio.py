@@ -186,6 +186,18 @@ def test_unknown_key_suggestion(tmp_path):
     assert e.value.key == "controller.k11"
 
 
+def test_retired_key_names_its_replacement(tmp_path):
+    """A key replaced by a setting of another meaning says so (not the nearest spelling)."""
+    from mjx_walk import config
+
+    p = write(tmp_path / "old.toml", "[controller]\npush_end_frac = 0.3\n")
+    with pytest.raises(ConfigError, match=r"'controller.push_end_frac' was retired; use controller.push_sweep") as e:
+        config.load(p)
+    assert e.value.key == "controller.push_end_frac"
+    with pytest.raises(ConfigError, match="start_push_tar"):
+        config.load(None, ["controller.start_push_end_frac=1.0"])
+
+
 def test_unknown_key_suggests_other_table():
     # Right leaf, wrong table: matched against all dotted names.
     with pytest.raises(ConfigError, match=r"did you mean 'controller.steps'\?"):

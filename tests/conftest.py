@@ -20,3 +20,17 @@ def engine(small_cfg):
 
     engine_mod.enable_compilation_cache()
     return engine_mod.Engine(small_cfg)
+
+
+@pytest.fixture(scope="session")
+def recorded_walk():
+    """The paper config's first 4 s, 3 walkers with the first 2 recorded at every control tick:
+    (cfg, engine, RunResult). One rollout serves test_metrics and test_ledger."""
+    from mjx_walk import config, engine as engine_mod
+
+    engine_mod.enable_compilation_cache()
+    cfg = config.load("configs/paper.toml", ["scenario.walkers=3", "scenario.duration=4.0",
+                                              "scenario.steady_start=1.0", "scenario.init_noise=0.01"])
+    eng = engine_mod.Engine(cfg)
+    res = eng.run(eng.batch_params(cfg), 4.0, record=2, record_hz=1000.0)
+    return cfg, eng, res

@@ -13,7 +13,7 @@ import pytest
 
 import mujoco
 
-from mjx_walk import config, engine, ledger
+from mjx_walk import ledger
 
 PENDULUM = """
 <mujoco>
@@ -53,12 +53,8 @@ def test_pendulum_hitting_the_floor_balances():
 
 
 @pytest.fixture(scope="module")
-def recorded():
-    engine.enable_compilation_cache()
-    cfg = config.load("configs/paper.toml", ["scenario.walkers=3", "scenario.duration=4.0",
-                                              "scenario.steady_start=1.0", "scenario.init_noise=0.01"])
-    eng = engine.Engine(cfg)
-    res = eng.run(eng.batch_params(cfg), 4.0, record=2, record_hz=1000.0)
+def recorded(recorded_walk):
+    cfg, eng, res = recorded_walk  # conftest: one rollout shared with test_metrics
     from mjx_walk.cli import _flatten
 
     return cfg, eng, {k: np.asarray(v) for k, v in _flatten(res.frames).items()}

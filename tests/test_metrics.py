@@ -10,16 +10,10 @@ frames, and they must equal what the rollout accumulated.
 import numpy as np
 import pytest
 
-from mjx_walk import config, engine
-
 
 @pytest.fixture(scope="module")
-def recorded():
-    engine.enable_compilation_cache()
-    cfg = config.load("configs/paper.toml", ["scenario.walkers=3", "scenario.duration=4.0",
-                                              "scenario.steady_start=1.0", "scenario.init_noise=0.01"])
-    eng = engine.Engine(cfg)
-    res = eng.run(eng.batch_params(cfg), 4.0, record=2, record_hz=1000.0)
+def recorded(recorded_walk):
+    cfg, _, res = recorded_walk  # conftest: one rollout shared with test_ledger
     return cfg, res
 
 

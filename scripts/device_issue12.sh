@@ -1,23 +1,49 @@
 #!/bin/bash
-# Issue #12 on one GPU (one device call, stages write under $OUT as they finish):
-#   1. A/B of the departures, 16 seeds x 200 s (scripts/ab_switches.py)
-#   2. convergence: the paper scenario's first 60 s (ramp, then 20 s of hold) on 16 walkers at physics step 1 / 0.5 / 0.25 ms and
-#      solver iterations 2 / 4 / 10 (five combinations, run concurrently)
-# Usage on the device (after the wheel install of shared/device/README.md):
-#   DL=560 bash scripts/device_issue12.sh
+# Issue #12 on one GPU, in stages that each write their own files under $OUT (a stage cut off by
+# the deadline loses only itself; a `run` stopped by SIGINT keeps the metrics so far).
+# Through the device tool, with carry [".whl"] (scripts/device_pyarrow_wheel.sh for `sweep`):
+#   DL=560 bash scripts/device_issue12.sh [stage ...]
+# stages:
+#   paper2ms   configs/paper_2ms.toml (paper-faithful, 2 ms), 4096 walkers x the 200 s scenario, timed
+#   k1k2       sweeps/k1k2.toml: 16 x 16 push gains x 16 seeds = 4096 walkers x 40 s (paper.toml, 1 ms)
+#   paper1ms   configs/paper.toml (1 ms), 4096 walkers x the 200 s scenario
+#   k1k2stand  sweeps/k1k2_stand.toml: the same map from standing still
+set -u
+python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
+  2>/dev/null
+export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/mjxcache
+OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 T0=$(date +%s); DL=${DL:-560}
-el() { echo $(( $(date +%s) - T0 )); }
-export MJX_WALK_CACHE=/tmp/mjxcache PYTHONUNBUFFERED=1
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee $OUT/gpu.txt
-export XLA_PYTHON_CLIENT_MEM_FRACTION=0.12
-# Stage 2 first in the background (five small batches), stage 1 beside it.
-for c in "1 2 0.001" "0.5 2 0.0005" "0.25 2 0.00025" "1 4 0.001" "1 10 0.001"; do
-  set -- $c; n=conv_dt${1}_it${2}
-  timeout $(( DL - 10 )) python3 -m mjx_walk run configs/paper.toml --walkers 16 --duration 60 --quiet \
-    --set scenario.init_noise=0.01 --set sim.timestep=$3 --set sim.iterations=$2 --out $OUT/$n > $OUT/$n.log 2>&1 &
+left() { echo $(( T0 + DL - $(date +%s) )); }
+tmo() { local l; l=$(left); (( l > $1 )) && l=$1; (( l < 1 )) && l=1; echo "$l"; }
+stamp() { echo "[$(date +%T) +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT/stages.log"; }
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
+python3 -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__, jax.devices())" \
+  | tee -a "$OUT/card.txt"
+for st in ${*:-paper2ms k1k2}; do
+  if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
+  stamp "start $st"
+  case $st in
+    paper2ms)
+      timeout -s INT $(tmo 480) python3 -m mjx_walk run configs/paper_2ms.toml --walkers 4096 \
+        --set scenario.init_noise=0.01 --quiet --out "$OUT/paper2ms_4096" > "$OUT/paper2ms_4096.log" 2>&1
+      tail -4 "$OUT/paper2ms_4096.log" | tee -a "$OUT/stages.log" ;;
+    paper1ms)
+      timeout -s INT $(tmo 560) python3 -m mjx_walk run configs/paper.toml --walkers 4096 \
+        --set scenario.init_noise=0.01 --quiet --out "$OUT/paper1ms_4096" > "$OUT/paper1ms_4096.log" 2>&1
+      tail -4 "$OUT/paper1ms_4096.log" | tee -a "$OUT/stages.log" ;;
+    k1k2)
+      timeout -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/k1k2.toml --out "$OUT/k1k2" --quiet \
+        > "$OUT/k1k2.log" 2>&1
+      tail -3 "$OUT/k1k2.log" | tee -a "$OUT/stages.log" ;;
+    k1k2stand)
+      timeout -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/k1k2_stand.toml --out "$OUT/k1k2_stand" --quiet \
+        > "$OUT/k1k2_stand.log" 2>&1
+      tail -3 "$OUT/k1k2_stand.log" | tee -a "$OUT/stages.log" ;;
+    *) stamp "unknown stage $st" ;;
+  esac
+  stamp "end $st rc=$?"
 done
-timeout $(( DL - 10 )) python3 scripts/ab_switches.py configs/paper.toml --seeds 16 --duration 200 \
-  --set scenario.init_noise=0.01 --out $OUT/ab200 > $OUT/ab200.log 2>&1
-echo "A/B rc=$? t=$(el)"; tail -14 $OUT/ab200.log
-wait; echo "convergence done t=$(el)"
-for n in $OUT/conv_*; do [ -d $n ] && echo "-- $n" && tail -3 $n.log; done
+# what comes back: metrics.json is large at 4096 walkers, keep it (a few MB); drop trajectories
+find "$OUT" -name trajectory.npz -size +40M -delete
+du -sh "$OUT"/* 2>/dev/null | tail -20

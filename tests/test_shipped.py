@@ -27,4 +27,7 @@ def test_paper_2ms_is_the_paper_scenario_on_a_2ms_step():
     assert b.sim.timestep == pytest.approx(2 * a.sim.timestep)
     for key in ("duration", "speed_profile", "steady_start", "walkers"):  # the same scenario ...
         assert getattr(b.scenario, key) == getattr(a.scenario, key), key
-    assert b.controller.flat_foot == 1.0  # ... run by the pre-audit controller (paper_legacy.toml)
+    assert b.controller == a.controller  # ... run by the same paper-faithful controller
+    legacy = config.load(str(ROOT / "configs/paper_legacy_2ms.toml"))
+    assert legacy.sim.timestep == b.sim.timestep
+    assert legacy.controller.flat_foot == 1.0  # the pre-audit controller (paper_legacy.toml) on 2 ms

@@ -4,7 +4,7 @@
   heel then toe support, one heel -> toe transition per step) for its first seconds, and the push,
   not the gait, sets the speed: without it the walker runs below the target, with it on target.
 - ``configs/paper_legacy.toml`` (every departure on: the controller before the audit) walks 10 s.
-- ``configs/paper_2ms.toml`` (the legacy controller on a 2 ms step) walks 12 s.
+- ``configs/paper_2ms.toml`` (the paper-faithful controller on a 2 ms step) walks 12 s.
 """
 
 import dataclasses
@@ -85,5 +85,5 @@ def test_paper_2ms_walks_on_the_2ms_step():
     res = eng.run(eng.batch_params(cfg), cfg.scenario.duration)
     for r in res.rows:
         assert not r["fell"] and not r["diverged"], r
-        assert r["distance"] > 6.5  # ~0.69 m/s after the start from 0.5 m/s
+        assert r["distance"] > 7.0  # ~0.69 m/s from the kick at 0.69 m/s
         assert r["steps"] >= 20

@@ -6,7 +6,8 @@ import argparse
 import contextlib
 import os
 import sys
-import time
+
+from mjx_walk import inputs
 
 
 def xla_gpu_defaults() -> str:
@@ -78,8 +79,11 @@ def cmd_run(a) -> int:
     if a.record is not None:
         sets.append(f"output.record={a.record}")
     ui = _reporter(a)
+    if a.figure:
+        inputs.check_file_target(a.figure, "--figure", formats=inputs.FIGURE_FORMATS)
     with ui.stage("starting (importing JAX and MuJoCo)"):
         cfg = _load_config(a.config, sets)
+        out = inputs.claim_run_dir(a.out, force=a.force)  # before the simulation, not after
         from mjx_walk import configio, engine
 
         engine.enable_compilation_cache()
@@ -100,7 +104,6 @@ def cmd_run(a) -> int:
     with ui.stage("building the model"):
         eng = engine.Engine(cfg)
         params = eng.batch_params(cfg)
-    out = a.out or os.path.join("runs", time.strftime("%Y%m%d-%H%M%S"))
     bar = ui.rollout()
     interrupted = False
     try:
@@ -124,7 +127,6 @@ def cmd_run(a) -> int:
     missing = {r["missing"] for r in res.rows if r.get("missing")}
     for m in sorted(missing):
         print(f"not computed: {m}")
-    os.makedirs(out, exist_ok=True)
     meta = {"config": configio.to_dict(cfg), "config_path": a.config, "overrides": sets,
             "walkers": res.rows, "wall_s": res.wall_s, "compile_s": res.compile_s,
             "program": eng.exec_cache.get("segment"), "ticks": res.ticks, "simulated_s": t_done,
@@ -168,6 +170,8 @@ def cmd_model(a) -> int:
     cfg = _load_config(a.config, a.set)
     from mjx_walk import robot
 
+    if a.xml != "-":
+        inputs.check_file_target(a.xml, "--xml")
     xml = robot.to_xml(cfg.robot, cfg.sim.physics())
     if a.xml == "-":
         sys.stdout.write(xml)
@@ -182,7 +186,7 @@ def cmd_model(a) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``mjx-walk`` argument parser."""
-    p = argparse.ArgumentParser(prog="mjx-walk", description=(
+    p = inputs.Parser(prog="mjx-walk", description=(
         "GPU-batched experiments with the ground-push humanoid walking controller (MuJoCo MJX)."))
     p.add_argument("--version", action="store_true", help="print the versions and exit")
     p.add_argument("--verbose", action="store_true",
@@ -205,6 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="simulated seconds (scenario.duration)")
     r.add_argument("--record", type=int, help="record the trajectory of the first N walkers")
     r.add_argument("--out", help="output directory (default runs/<timestamp>)")
+    r.add_argument("--force", action="store_true",
+                   help="replace the results of an earlier run in --out (refused otherwise)")
     r.add_argument("--figure", help="draw the paper's Fig. 7 panels to this PNG (records walker 0)")
     r.set_defaults(func=cmd_run)
 
@@ -281,7 +287,7 @@ def main(argv=None) -> int:
         return 2
     try:
         return a.func(a)
-    except UsageError as e:
+    except (UsageError, inputs.InputError) as e:
         print(f"mjx-walk: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -13,6 +13,24 @@ from typing import Literal
 from mjx_walk.control.params import ControllerConfig
 from mjx_walk.robot import PhysicsParams, RobotParams
 
+# Ranges of the run's sizes (every float is also finite and within float32: configio).
+MAX_WALKERS = 2 ** 20  # walkers in one batch: ~45 KB each on a GPU (docs/benchmarks.md), 47 GB
+MAX_DURATION = 86400.0  # simulated seconds (one day; 8.64e7 ticks at 1 kHz, within int32)
+MAX_KNOTS = 16  # speed-profile knots per walker (engine.MAX_KNOTS: the padded arrays)
+SEED_MAX = 2 ** 32 - 1  # seeds are uint32 (seed + walker index for each walker)
+MAX_SPEED = 3.0  # m/s: target speeds and initial speeds
+MAX_PUSH_FORCE = 1e4  # N, per axis (~34 body weights)
+
+
+def _in(name: str, v, lo, hi, unit: str = "", lo_open: bool = False) -> None:
+    """Refuse ``v`` outside [lo, hi] (or (lo, hi]), naming the field and the range."""
+    if (v <= lo if lo_open else v < lo) or v > hi:
+        def num(x):
+            return str(x) if isinstance(x, int) else f"{x:g}"
+
+        rng = f"{'(' if lo_open else '['}{num(lo)}, {num(hi)}]"
+        raise ValueError(f"{name} must be in {rng}{' ' + unit if unit else ''}, got {v!r}")
+
 
 @dataclass(frozen=True)
 class SimConfig:
@@ -43,17 +61,18 @@ class SimConfig:
 
     def validate(self) -> None:
         """Refuse physics settings that cannot run."""
-        if self.timestep <= 0:
-            raise ValueError("timestep must be > 0")
+        _in("timestep", self.timestep, 0.0, 0.01, "s", lo_open=True)
+        _in("control_dt", self.control_dt, 0.0, 0.1, "s", lo_open=True)
         if self.control_dt < self.timestep:
             raise ValueError("control_dt must be >= timestep (physics step no longer than control period)")
         ratio = self.control_dt / self.timestep
         if abs(ratio - round(ratio)) > 1e-6:
             raise ValueError(f"control_dt ({self.control_dt}) must be a whole multiple of timestep ({self.timestep})")
-        if self.iterations < 1 or self.ls_iterations < 1:
-            raise ValueError("iterations and ls_iterations must be >= 1")
-        if self.scan_unroll < 1:
-            raise ValueError("scan_unroll must be >= 1")
+        if self.substeps > 1000:
+            raise ValueError(f"control_dt / timestep must be <= 1000 physics steps per tick, got {self.substeps}")
+        _in("iterations", self.iterations, 1, 1000)
+        _in("ls_iterations", self.ls_iterations, 1, 1000)
+        _in("scan_unroll", self.scan_unroll, 1, 1000)
         if len(self.contact_solref) != 2 or self.contact_solref[0] <= 0:
             raise ValueError("contact_solref must be [timeconst > 0, dampratio]")
 
@@ -81,9 +100,11 @@ class PushConfig:
     force_y: float = 0.0  # forward, N
 
     def validate(self) -> None:
-        """Refuse a push of negative duration."""
-        if self.duration <= 0:
-            raise ValueError("duration must be > 0")
+        """Refuse a push of negative duration or of an absurd force."""
+        _in("duration", self.duration, 0.0, MAX_DURATION, "s", lo_open=True)
+        _in("time", self.time, -MAX_DURATION, MAX_DURATION, "s (< 0: no push)")
+        _in("force_x", self.force_x, -MAX_PUSH_FORCE, MAX_PUSH_FORCE, "N")
+        _in("force_y", self.force_y, -MAX_PUSH_FORCE, MAX_PUSH_FORCE, "N")
 
 
 @dataclass(frozen=True)
@@ -109,25 +130,32 @@ class ScenarioConfig:
     push: PushConfig = field(default_factory=PushConfig)
 
     def validate(self) -> None:
-        """Refuse impossible durations, batch sizes and speed profiles."""
-        if self.duration <= 0:
-            raise ValueError("duration must be > 0")
-        if self.walkers < 1:
-            raise ValueError("walkers must be >= 1")
-        if self.init_noise < 0:
-            raise ValueError("init_noise must be >= 0")
+        """Refuse impossible durations, batch sizes, seeds, initial states and speed profiles."""
+        _in("duration", self.duration, 0.0, MAX_DURATION, "s", lo_open=True)
+        _in("walkers", self.walkers, 1, MAX_WALKERS, "(one batch; a sweep runs more in chunks)")
+        _in("seed", self.seed, 0, SEED_MAX, "(uint32)")
+        if self.seed + self.walkers - 1 > SEED_MAX:
+            raise ValueError(f"seed + walkers - 1 must be <= {SEED_MAX} (walker i has seed + i), "
+                             f"got {self.seed} + {self.walkers} - 1")
+        _in("init_noise", self.init_noise, 0.0, 1.0, "rad")
+        _in("init_speed", self.init_speed, -MAX_SPEED, MAX_SPEED, "m/s")
+        _in("init_lateral_speed", self.init_lateral_speed, -MAX_SPEED, MAX_SPEED, "m/s")
+        _in("steady_start", self.steady_start, -MAX_DURATION, MAX_DURATION, "s (< 0: the last knot)")
         if not 0.0 <= self.start_stance <= 0.6:
             raise ValueError(f"start_stance must be in [0, 0.6] m, got {self.start_stance}")
         if not self.speed_profile:
             raise ValueError("speed_profile needs at least one (time, speed) knot")
+        if len(self.speed_profile) > MAX_KNOTS:
+            raise ValueError(f"speed_profile has {len(self.speed_profile)} knots; at most {MAX_KNOTS}")
         last = -1.0
         for k in self.speed_profile:
             if len(k) != 2:
                 raise ValueError(f"speed_profile knot {list(k)} must be [time, speed]")
             if k[0] <= last and last >= 0:
                 raise ValueError("speed_profile times must increase")
-            if k[1] < 0 or k[1] > 3.0:
+            if k[1] < 0 or k[1] > MAX_SPEED:
                 raise ValueError(f"target speed {k[1]} m/s out of range [0, 3]")
+            _in("speed_profile time", k[0], -MAX_DURATION, MAX_DURATION, "s")
             last = k[0]
 
     @property
@@ -147,8 +175,7 @@ class OutputConfig:
         """Refuse negative record counts."""
         if self.record < 0:
             raise ValueError("record must be >= 0")
-        if self.record_hz <= 0:
-            raise ValueError("record_hz must be > 0")
+        _in("record_hz", self.record_hz, 0.0, 1e6, "Hz", lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ import copy
 import dataclasses
 import difflib
 import functools
+import math
 import tomllib
 import types
 import typing
@@ -221,13 +222,26 @@ def _coerce(
         raise _type_error(where, typ, value, key)
     if typ is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
+            return _finite(float(value), where, key)
         raise _type_error(where, typ, value, key)
     if typ is str:
         if isinstance(value, str):
             return value
         raise _type_error(where, typ, value, key)
     raise TypeError(f"{key}: unsupported field type {typ!r}")
+
+
+# The walkers' data is float32 on the device: a larger magnitude would become inf there.
+FLOAT_MAX = 3.4e38
+
+
+def _finite(value: float, where: str, key: str) -> float:
+    """``value`` if it is a finite number that float32 can hold; every float field is checked."""
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: expected a finite number, got {value!r}", key)
+    if abs(value) > FLOAT_MAX:
+        raise ConfigError(f"{where}: {value!r} is beyond float32's range (|x| <= {FLOAT_MAX:g})", key)
+    return value
 
 
 def _build(cls: type, data: Any, prefix: str, root: tuple[type, str]) -> Any:
@@ -455,6 +469,13 @@ def _load_toml(path: Path, stack: tuple[Path, ...] = ()) -> dict:
     except FileNotFoundError as e:
         where = f" (extended by {stack[-1]})" if stack else ""
         raise ConfigError(f"config file not found: {path}{where}") from e
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, expected a TOML config file") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read the config file: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start}); a TOML config is UTF-8 "
+                          "(binary file, or saved as UTF-16?)") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: invalid TOML: {e}") from e
     parent = data.pop(EXTENDS_KEY, None)

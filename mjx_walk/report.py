@@ -55,6 +55,9 @@ def _fmt_val(v) -> str:
 
 # --------------------------------------------------------------------------- sweep statistics
 
+# The row columns group_stats reads.
+ROW_COLS = ["walker", "fell", "diverged", "t_fall", "speed_err_rms", "speed_err_mean", "time",
+            "steady_steps", "steps", "step_length_mean", "distance", "cost_of_transport"]
 STAT_COLS = ["walkers", "survival", "speed_err_rms", "speed_err_abs", "time_standing", "t_fall_mean",
              "steady_walkers", "steps_mean", "step_length_mean", "distance_mean", "cost_of_transport"]
 
@@ -242,6 +245,37 @@ class SweepReport:
     files: list[Path]
     ranked: list[dict]
     table_text: str
+    skipped: list = dataclasses.field(default_factory=list)  # (chunk path, reason) left out
+
+
+def read_manifest(mpath: Path) -> dict:
+    """A sweep's manifest.json, checked for what a report reads (ReportError naming the file)."""
+    try:
+        man = json.loads(mpath.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ReportError(f"{mpath}: cannot read: {e.strerror or e}") from None
+    except ValueError as e:  # JSON or UTF-8
+        raise ReportError(f"{mpath}: not valid JSON ({e}); a sweep's manifest as mjx-walk sweep "
+                          "writes it is expected") from None
+    if not isinstance(man, dict):
+        raise ReportError(f"{mpath}: expected a JSON object, got {type(man).__name__}")
+    need = {"axes": "a list of the swept names", "walkers": "the walker count",
+            "duration_s": "the simulated seconds", "spec": "the expanded spec"}
+    for key, what in need.items():
+        if key not in man:
+            raise ReportError(f"{mpath}: no {key!r} ({what}); not a manifest written by mjx-walk sweep")
+    axes, spec = man["axes"], man["spec"]
+    if not (isinstance(axes, list) and all(isinstance(a, str) for a in axes)):
+        raise ReportError(f"{mpath}: 'axes' must be a list of swept names, got {axes!r:.80}")
+    if not (isinstance(spec, dict) and isinstance(spec.get("axes", []), list)
+            and all(isinstance(a, dict) and "name" in a for a in spec.get("axes", []))):
+        raise ReportError(f"{mpath}: 'spec.axes' must be a list of axis tables with a 'name'")
+    if not isinstance(man["walkers"], int) or isinstance(man["walkers"], bool):
+        raise ReportError(f"{mpath}: 'walkers' must be an integer, got {man['walkers']!r:.80}")
+    d = man["duration_s"]
+    if not isinstance(d, (int, float)) or isinstance(d, bool) or not math.isfinite(d):
+        raise ReportError(f"{mpath}: 'duration_s' must be a finite number, got {d!r:.80}")
+    return man
 
 
 def _columns(table) -> dict:
@@ -265,14 +299,19 @@ def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int =
     mpath = out / "manifest.json"
     if not mpath.exists():
         raise ReportError(f"{out}: no manifest.json (not a sweep output directory)")
-    man = json.loads(mpath.read_text())
+    man = read_manifest(mpath)
+    skipped: list = []
     try:
-        table = sweep.read_rows(out)
+        table = sweep.read_rows(out, skipped=skipped)
     except sweep.SweepError as e:
         raise ReportError(str(e)) from None
     cols = _columns(table)
     axes = list(man["axes"])
-    kinds = {a["name"]: a["kind"] for a in man["spec"]["axes"]}
+    missing = [a for a in axes + ROW_COLS if a not in cols]
+    if missing:
+        raise ReportError(f"{out}: the chunks have no column {missing[0]!r} (a swept name of "
+                          f"{mpath.name}, or a metric); not rows of this sweep")
+    kinds = {a["name"]: a.get("kind") for a in man["spec"].get("axes", [])}
     if x is not None:
         _check_axis(x, axes, "--x")
     if y is not None:
@@ -330,7 +369,7 @@ def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int =
             f"{n_rows} walkers, {dur:g} s){partial}: survival, then steady RMS speed error "
             f"(relative), then mean time standing (s)")
     text = head + "\n" + format_table(ranked[:max(top, 0)], show)
-    return SweepReport(files=files, ranked=ranked, table_text=text)
+    return SweepReport(files=files, ranked=ranked, table_text=text, skipped=skipped)
 
 
 # --------------------------------------------------------------------------- Fig. 7

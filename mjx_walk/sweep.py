@@ -34,6 +34,7 @@ import itertools
 import json
 import math
 import os
+import re
 import sys
 import time
 import tomllib
@@ -44,10 +45,13 @@ import numpy as np
 
 from mjx_walk import configio
 from mjx_walk.provenance import git_revision, versions  # noqa: F401  (re-exported)
-from mjx_walk.config import Config
+from mjx_walk.config import SEED_MAX, Config
 
 FORMAT = "mjx_walk.sweep/1"
 DEFAULT_BATCH = 256
+# Walkers of one sweep (points x replicas), counted before the grid is expanded: a spec whose
+# product explodes is refused at once. Expanding costs ~0.1 ms a point on a 2-core CPU.
+MAX_SWEEP_WALKERS = 2 ** 20
 COMMIT_DELAY_ENV = "MJX_WALK_SWEEP_COMMIT_DELAY"  # test hook: pause (s) between temp write and rename
 
 PSEUDO = {
@@ -287,6 +291,9 @@ def _range(where: str, kind: str, args: Any) -> tuple[float, float, int]:
         raise SpecError(f"{where}: {kind} n must be an integer count, got {n!r}")
     if n < 1:
         raise SpecError(f"{where}: {kind} n must be >= 1, got {n}")
+    if n > MAX_SWEEP_WALKERS:
+        raise SpecError(f"{where}: {kind} n must be <= {MAX_SWEEP_WALKERS} (the walkers of a "
+                        f"whole sweep), got {n}")
     if lo > hi:
         raise SpecError(f"{where}: {kind} lo ({lo}) > hi ({hi})")
     if n > 1 and lo == hi:
@@ -295,6 +302,15 @@ def _range(where: str, kind: str, args: Any) -> tuple[float, float, int]:
         raise SpecError(f"{where}: {kind} needs lo > 0 (lo and hi are values, not exponents), "
                         f"got lo = {lo}")
     return float(lo), float(hi), n
+
+
+def _axis_size(where: str, kind: str, args: Any) -> int:
+    """How many values an axis will have, without making them."""
+    if kind == "values":
+        if not isinstance(args, list):
+            raise SpecError(f"{where}: values must be a list, got {args!r}")
+        return len(args)
+    return _range(where, kind, args)[2]
 
 
 def _axis_values(where: str, kind: str, args: Any, rng: np.random.Generator) -> list:
@@ -383,8 +399,8 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
         axes_raw = [axes_raw]
     if not isinstance(axes_raw, list):
         raise SpecError("axis must be an array of tables ([[axis]])")
-    rng = np.random.default_rng(seed)
-    axes: list[Axis] = []
+    # First the axes' names, kinds and sizes: the sweep's size is known before any value is made.
+    heads: list[tuple[str, str, str, dict]] = []
     for i, ax in enumerate(axes_raw):
         where = f"axis {i + 1}"
         if not isinstance(ax, dict):
@@ -397,13 +413,27 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
                 extra = f" (did you mean {hint[0]!r}?)" if hint else ""
                 raise SpecError(f"{where}: unknown key {k!r}{extra}; expected name and one of "
                                 + ", ".join(_GENERATORS))
-        if name in [a.name for a in axes]:
+        if name in [h[0] for h in heads]:
             raise SpecError(f"{where}: the same parameter is swept twice")
         kinds = [k for k in _GENERATORS if k in ax]
         if len(kinds) != 1:
             raise SpecError(f"{where}: give exactly one of {', '.join(_GENERATORS)}"
                             + (f" (got {', '.join(kinds)})" if kinds else ""))
-        kind = kinds[0]
+        heads.append((name, where, kinds[0], ax))
+    sizes = [_axis_size(where, kind, ax[kind]) for _, where, kind, ax in heads]
+    n_total = math.prod(sizes) * replicas
+    if n_total > MAX_SWEEP_WALKERS:
+        shape = " x ".join(str(n) for n in sizes) + (f" points x {replicas} replicas" if replicas > 1 else " points")
+        raise SpecError(f"{where0}: {n_total:.4g} walkers ({shape}); a sweep runs at most "
+                        f"{MAX_SWEEP_WALKERS} (split it into several sweeps)")
+    first_seed = base.scenario.seed
+    if first_seed + n_total - 1 > SEED_MAX:
+        raise SpecError(f"{where0}: the walkers' seeds scenario.seed + walker index reach "
+                        f"{first_seed + n_total - 1}; seeds are uint32 (<= {SEED_MAX}): lower "
+                        f"scenario.seed")
+    rng = np.random.default_rng(seed)
+    axes: list[Axis] = []
+    for name, where, kind, ax in heads:
         vals = _axis_values(where, kind, ax[kind], rng)
         canon = []
         for v in vals:
@@ -440,9 +470,12 @@ def load_spec(path: str | os.PathLike) -> Spec:
     """Read a spec file; ``base`` is relative to the spec file's folder."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise SpecError(f"cannot read sweep spec {str(p)!r}: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise SpecError(f"{p}: not UTF-8 text (byte {e.start}); a sweep spec is TOML, which is "
+                        "UTF-8 (binary file, or saved as UTF-16?)") from None
     return parse_spec(text, base_dir=p.parent, path=str(p))
 
 
@@ -578,14 +611,64 @@ def rows_table(spec: Spec, walkers: list[Walker], rows: list[dict], chunk: int):
     return pa.Table.from_pydict(cols, schema=schema)
 
 
-def read_rows(out_dir: str | os.PathLike):
-    """All finished rows of a sweep directory as one Arrow table (sorted by walker)."""
-    import pyarrow.dataset as ds
+def _chunk_files(d: Path) -> list[Path]:
+    """The Parquet files of a chunks folder: the sweep's own names first (chunk-NNNNN.parquet,
+    in order), then any other (a copy, a foreign file), so that a copy never hides the original.
+    Hidden names (a chunk being written) are not rows."""
+    files = [f for f in d.glob("*.parquet") if not f.name.startswith((".", "_"))]
+    own = re.compile(r"chunk-\d{5}\.parquet")
+    return sorted(files, key=lambda f: (own.fullmatch(f.name) is None, f.name))
+
+
+def _ids_text(ids: list[int]) -> str:
+    return f"{ids[0]}" if len(ids) == 1 else f"{min(ids)}-{max(ids)} ({len(ids)})"
+
+
+def read_rows(out_dir: str | os.PathLike, skipped: list | None = None):
+    """All finished rows of a sweep directory as one Arrow table (sorted by walker).
+
+    A chunk file that cannot be read (truncated, not Parquet), holds other columns than the first
+    good chunk, or repeats walkers already read (a stray copy) is left out; ``skipped`` (a list)
+    receives ``(path, reason)`` for each one.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
     d = Path(out_dir) / "chunks"
-    if not d.is_dir() or not any(d.glob("chunk-*.parquet")):
+    files = _chunk_files(d) if d.is_dir() else []
+    if not files:
         raise SweepError(f"{out_dir}: no finished chunks under {d}")
-    t = ds.dataset(str(d), format="parquet").to_table()
+    tables, seen, schema = [], {}, None
+    skip = skipped if skipped is not None else []
+    for f in files:
+        try:
+            t = pq.read_table(f)
+        except Exception as e:  # noqa: BLE001 - truncated, garbage, unreadable
+            skip.append((f, f"unreadable ({str(e).splitlines()[0][:120] if str(e) else type(e).__name__})"))
+            continue
+        if "walker" not in t.column_names:
+            skip.append((f, "not a chunk of this sweep (no 'walker' column)"))
+            continue
+        if schema is not None and set(t.column_names) != set(schema.names):
+            skip.append((f, "not a chunk of this sweep (its columns differ from the other chunks')"))
+            continue
+        ids = t.column("walker").to_pylist()
+        again = sorted(w for w in set(ids) if w in seen)
+        if again or len(set(ids)) < len(ids):
+            first = seen[again[0]].name if again else f.name
+            what = f"walkers {_ids_text(again)} already read from {first}" if again else "repeated walker ids"
+            skip.append((f, f"duplicate: {what}"))
+            continue
+        schema = schema or t.schema
+        seen.update((w, f) for w in ids)
+        tables.append(t)
+    if not tables:
+        raise SweepError(f"{out_dir}: no readable chunks under {d} "
+                         f"({'; '.join(f'{p.name}: {r}' for p, r in skip)})")
+    try:
+        t = pa.concat_tables([t.select(schema.names) for t in tables], promote_options="permissive")
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as e:
+        raise SweepError(f"{out_dir}: the chunks under {d} do not fit together: {e}") from None
     return t.sort_by("walker")
 
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import sys
+
+from mjx_walk import inputs
 
 
 def register(sub) -> None:
@@ -15,7 +18,7 @@ def register(sub) -> None:
                     "chunks; a different spec in the same DIR is refused.")
     s.add_argument("spec", help="sweep spec (TOML, see sweeps/)")
     s.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    s.add_argument("--batch", type=int, metavar="B",
+    s.add_argument("--batch", type=inputs.count(1), metavar="B",
                    help="walkers per chunk (default: the spec's batch, else 256; capped at the "
                         "walker count)")
     s.add_argument("--resume", action="store_true",
@@ -31,7 +34,7 @@ def register(sub) -> None:
     r.add_argument("dir", metavar="DIR", help="a sweep output directory")
     r.add_argument("--x", metavar="NAME", help="swept parameter on the x axis (default: first axis)")
     r.add_argument("--y", metavar="NAME", help="swept parameter on the y axis (default: second axis)")
-    r.add_argument("--top", type=int, default=10, metavar="N", help="rows of the printed table")
+    r.add_argument("--top", type=inputs.count(1), default=10, metavar="N", help="rows of the printed table")
     r.set_defaults(func=cmd_report)
 
 
@@ -47,6 +50,12 @@ def cmd_sweep(a) -> int:
     except sweep.SpecError as e:
         print(f"mjx-walk sweep: spec error: {e}", file=sys.stderr)
         return 2
+    if not a.dry_run and not (a.resume and not os.path.isdir(a.out)):  # (--resume: refused below)
+        try:
+            inputs.make_out_dir(a.out)  # before JAX starts, not after the first chunk
+        except inputs.InputError as e:
+            print(f"mjx-walk sweep: {e}", file=sys.stderr)
+            return 2
     axes = ", ".join(f"{ax.name} ({len(ax.values)})" for ax in spec.axes) or "none"
     print(f"mjx-walk sweep {spec.name}: {spec.n_walkers} walkers = {len(spec.points)} points x "
           f"{spec.replicas} replicas; axes: {axes}; {spec.duration:g} s simulated each",
@@ -89,6 +98,8 @@ def cmd_report(a) -> int:
     except report.ReportError as e:
         print(f"mjx-walk report: {e}", file=sys.stderr)
         return 2
+    for path, why in rep.skipped:
+        print(f"mjx-walk report: skipped {path}: {why}", file=sys.stderr)
     print(rep.table_text)
     for p in rep.files:
         print(f"wrote {p}")

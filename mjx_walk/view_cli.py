@@ -33,6 +33,8 @@ import os
 import sys
 import time
 
+from mjx_walk import inputs
+
 DEFAULT_CONNECT = "rerun+http://127.0.0.1:9876/proxy"
 MANIFEST = "manifest.json"
 
@@ -52,18 +54,18 @@ def register(sub) -> None:
                    help="TOML config (see configs/) or a sweep's output directory")
     v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value (applied on top of each chosen walker's config)")
-    v.add_argument("--duration", type=float, help="simulated seconds (default: the config's)")
-    v.add_argument("--walkers", type=int, help="config form: number of walkers (seeds seed, seed+1, ...)")
+    v.add_argument("--duration", type=inputs.finite(0.0, 86400.0), help="simulated seconds (default: the config's)")
+    v.add_argument("--walkers", type=inputs.count(1), help="config form: number of walkers (seeds seed, seed+1, ...)")
     g = v.add_argument_group("sweep form (choosing walkers from DIR's rows)")
     g.add_argument("--walker", type=int, action="append", default=[], metavar="ID",
                    help="the walker with this id (repeatable)")
-    g.add_argument("--best", type=int, metavar="N", help="the N best by --metric (non-fallen first)")
-    g.add_argument("--worst", type=int, metavar="N", help="the N worst by --metric (fallen first)")
+    g.add_argument("--best", type=inputs.count(1), metavar="N", help="the N best by --metric (non-fallen first)")
+    g.add_argument("--worst", type=inputs.count(1), metavar="N", help="the N worst by --metric (fallen first)")
     g.add_argument("--where", metavar="EXPR",
                    help='filter rows, e.g. "fell", "not fell and speed_err_rms < 0.1", '
                         '"controller.k1 > 30"')
     g.add_argument("--metric", default="speed_err_rms", help="ranking metric (lower is better)")
-    g.add_argument("--limit", type=int, default=4,
+    g.add_argument("--limit", type=inputs.count(1), default=4,
                    help="at most this many walkers for --where alone (default 4)")
     s = v.add_argument_group("outputs")
     s.add_argument("--save", metavar="FILE.rrd", help="write a Rerun recording file")
@@ -71,14 +73,14 @@ def register(sub) -> None:
                    help=f"stream to a running viewer (default URL {DEFAULT_CONNECT})")
     s.add_argument("--serve", action="store_true",
                    help="serve over gRPC and host the web viewer; blocks until Ctrl-C")
-    s.add_argument("--web-port", type=int, default=9090, help="web viewer port for --serve")
-    s.add_argument("--grpc-port", type=int, default=9876, help="gRPC port for --serve")
+    s.add_argument("--web-port", type=inputs.count(1, 65535), default=9090, help="web viewer port for --serve")
+    s.add_argument("--grpc-port", type=inputs.count(1, 65535), default=9876, help="gRPC port for --serve")
     s.add_argument("--spawn", action="store_true",
                    help="spawn the native viewer (default when $DISPLAY is set and no other sink)")
     s.add_argument("--png", metavar="FILE.png", help="also render frames with MuJoCo into one PNG strip")
-    s.add_argument("--png-every", type=int, default=10, help="render every N-th recorded frame")
-    v.add_argument("--spacing", type=float, default=1.0, help="lateral distance between walkers, m")
-    v.add_argument("--record-hz", type=float, default=60.0, help="trajectory capture rate, Hz (<= 60 logged)")
+    s.add_argument("--png-every", type=inputs.count(1), default=10, help="render every N-th recorded frame")
+    v.add_argument("--spacing", type=inputs.finite(0.0, 1000.0, lo_open=False), default=1.0, help="lateral distance between walkers, m")
+    v.add_argument("--record-hz", type=inputs.finite(0.0, 1e6), default=60.0, help="trajectory capture rate, Hz (<= 60 logged)")
     v.set_defaults(func=cmd_view)
 
 
@@ -125,15 +127,74 @@ _ALLOWED = (ast.Expression, ast.BoolOp, ast.And, ast.Or, ast.UnaryOp, ast.Not, a
             ast.BinOp, ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Mod, ast.Pow, ast.Name, ast.Load,
             ast.Constant, ast.Call, ast.Tuple, ast.List, ast.IfExp)
 _FUNCS = {"abs": abs, "min": min, "max": max, "isnan": lambda x: x is None or x != x}
+WHERE_MAX_CHARS = 1000  # the --where language is bounded: its size ...
+WHERE_MAX_NODES = 300
+
+
+def _number(x) -> float:
+    """An arithmetic operand as a float (so that no operation can grow without bound)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise TypeError(f"not a number: {x!r}")  # a missing metric (None) or a string
+    try:
+        return float(x)
+    except OverflowError:  # an int literal beyond float's range
+        return math.inf if x > 0 else -math.inf
+
+
+def _arith(op):
+    """... and its arithmetic is float arithmetic: 10**10**10 is inf at once, not a hang; 1/0 is inf."""
+    def f(a, b):
+        a, b = _number(a), _number(b)
+        try:
+            r = op(a, b)
+        except ZeroDivisionError:
+            return math.nan if a == 0 or a != a else math.copysign(math.inf, a)
+        except OverflowError:
+            return math.inf
+        return math.nan if isinstance(r, complex) else r
+    return f
+
+
+_OPS = {ast.Add: ("_add", _arith(lambda a, b: a + b)), ast.Sub: ("_sub", _arith(lambda a, b: a - b)),
+        ast.Mult: ("_mul", _arith(lambda a, b: a * b)), ast.Div: ("_div", _arith(lambda a, b: a / b)),
+        ast.Mod: ("_mod", _arith(lambda a, b: a % b)), ast.Pow: ("_pow", _arith(lambda a, b: a ** b))}
+_OP_FUNCS = dict(_OPS.values())
+
+
+class _FloatOps(ast.NodeTransformer):
+    """a OP b -> _op(a, b) (float arithmetic), -a -> _sub(0, a)."""
+
+    def visit_BinOp(self, node):
+        self.generic_visit(node)
+        if type(node.op) not in _OPS:
+            return node  # refused by the whitelist
+        name = _OPS[type(node.op)][0]
+        return ast.copy_location(ast.Call(func=ast.Name(id=name, ctx=ast.Load()),
+                                          args=[node.left, node.right], keywords=[]), node)
+
+
+def _short(expr: str) -> str:
+    return expr if len(expr) <= 80 else expr[:77] + "..."
 
 
 def compile_where(expr: str, columns) -> callable:
-    """A row predicate from a Python-like expression over column names (dotted names allowed)."""
+    """A row predicate from a Python-like expression over column names (dotted names allowed).
+
+    Bounded: at most ``WHERE_MAX_CHARS`` characters and ``WHERE_MAX_NODES`` syntax nodes, and
+    arithmetic in floats, so no expression can take long or use much memory on any row.
+    """
     columns = set(columns)
+    if len(expr) > WHERE_MAX_CHARS:
+        raise ViewError(f"--where: the expression has {len(expr)} characters; at most {WHERE_MAX_CHARS}")
     try:
         tree = ast.parse(expr, mode="eval")
     except SyntaxError as e:
-        raise ViewError(f"--where {expr!r}: {e.msg}") from e
+        raise ViewError(f"--where {_short(expr)!r}: {e.msg}") from e
+    except (MemoryError, RecursionError, ValueError):
+        raise ViewError(f"--where {_short(expr)!r}: too deeply nested") from None
+    n_nodes = sum(1 for _ in ast.walk(tree))
+    if n_nodes > WHERE_MAX_NODES:
+        raise ViewError(f"--where: the expression has {n_nodes} syntax nodes; at most {WHERE_MAX_NODES}")
     mangled = {}
 
     class Dotted(ast.NodeTransformer):
@@ -144,7 +205,7 @@ def compile_where(expr: str, columns) -> callable:
                 parts.append(n.attr)
                 n = n.value
             if not isinstance(n, ast.Name):
-                raise ViewError(f"--where {expr!r}: unsupported expression")
+                raise ViewError(f"--where {_short(expr)!r}: unsupported expression")
             name = ".".join([n.id, *reversed(parts)])
             key = mangled.setdefault(name, f"_c{len(mangled)}")
             return ast.copy_location(ast.Name(id=key, ctx=ast.Load()), node)
@@ -158,21 +219,22 @@ def compile_where(expr: str, columns) -> callable:
     tree = ast.fix_missing_locations(Dotted().visit(tree))
     for node in ast.walk(tree):
         if not isinstance(node, _ALLOWED):
-            raise ViewError(f"--where {expr!r}: {type(node).__name__} is not allowed")
+            raise ViewError(f"--where {_short(expr)!r}: {type(node).__name__} is not allowed")
         if isinstance(node, ast.Call) and not (isinstance(node.func, ast.Name) and node.func.id in _FUNCS):
-            raise ViewError(f"--where {expr!r}: only {', '.join(_FUNCS)} may be called")
+            raise ViewError(f"--where {_short(expr)!r}: only {', '.join(_FUNCS)} may be called")
+    tree = ast.fix_missing_locations(_FloatOps().visit(tree))
     unknown = sorted(n for n in mangled if n not in columns)
     if unknown:
-        raise ViewError(f"--where {expr!r}: unknown column(s) {', '.join(unknown)}; columns: "
+        raise ViewError(f"--where {_short(expr)!r}: unknown column(s) {', '.join(unknown)}; columns: "
                         + ", ".join(sorted(columns)))
     code = compile(tree, "<where>", "eval")
 
     def pred(row):
-        ns = dict(_FUNCS)
+        ns = {**_FUNCS, **_OP_FUNCS}
         ns.update({key: row.get(name) for name, key in mangled.items()})
         try:
             return bool(eval(code, {"__builtins__": {}}, ns))  # noqa: S307 (names/ops whitelisted)
-        except TypeError:  # e.g. None < 0.1 for a missing metric
+        except (TypeError, ValueError, ArithmeticError):  # e.g. None < 0.1 for a missing metric
             return False
 
     return pred
@@ -424,6 +486,12 @@ def _view(a) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     sinks = plan_sinks(a)
+    for path, flag in ((a.save, "--save"), (a.png, "--png")):  # before the simulation, not after
+        if path:
+            try:
+                inputs.check_file_target(path, flag, make_parent=True)
+            except inputs.InputError as e:
+                raise ViewError(str(e)) from None
     if a.png and not _has_display() and "mujoco" not in sys.modules:
         os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering (viz falls back to EGL anyway)
     if a.duration is not None and a.duration <= 0:

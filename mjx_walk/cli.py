@@ -118,8 +118,10 @@ def cmd_run(a) -> int:
     t_done = res.ticks * cfg.sim.control_dt
     steps = res.ticks * sc.walkers
     print(format_table(res.rows, SUMMARY_COLS))
-    n_fell = sum(r["fell"] for r in res.rows)
-    print(f"\n{sc.walkers - n_fell}/{sc.walkers} walkers standing after {t_done:g} s"
+    n_div = sum(bool(r.get("diverged")) for r in res.rows)
+    n_fell = sum(r["fell"] and not r.get("diverged") for r in res.rows)
+    print(f"\n{sc.walkers - n_fell - n_div}/{sc.walkers} walkers standing"
+          f"{f', {n_div} diverged' if n_div else ''} after {t_done:g} s"
           f"{' (interrupted)' if interrupted else ''}; "
           f"rollout {compile_note(eng)}: {res.compile_s:.1f} s, "
           f"total {res.wall_s:.1f} s, "
@@ -222,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Subcommands that live in their own edge modules (each has register(subparsers)).
     import importlib
 
-    for name in ("sweep_cli", "view_cli", "bench", "ledger_cli"):
+    for name in ("sweep_cli", "view_cli", "bench", "ledger_cli", "check_cli"):
         try:
             mod = importlib.import_module(f"mjx_walk.{name}")
         except ModuleNotFoundError as e:

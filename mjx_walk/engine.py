@@ -37,6 +37,7 @@ from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
 MAX_KNOTS = 16  # speed-profile knots per walker (padded)
 SEGMENT_S = 1.0  # simulated seconds per call of the compiled segment (progress is reported between calls)
 CHUNK_TICKS = 100  # ticks of the fixed-length inner scan; a run's last chunk may step past its end
+DIVERGE_QVEL = 1e3  # |generalized velocity| (rad/s, m/s) past which a state counts as diverged
 
 
 def batch_bucket(n: int) -> int:
@@ -243,23 +244,41 @@ class Engine:
         return WalkerState(data=d, ctrl=cst, acc=metrics.init_acc(s.torso_com[1]),
                            tick=jnp.asarray(0, jnp.int32))
 
-    def _tick(self, p: WalkerParams, ws: WalkerState, n_end) -> tuple[WalkerState, tuple]:
-        d = ws.data
-        t = ws.tick.astype(jnp.float32) * self.ctrl_dt
+    def control(self, p: WalkerParams, cst: ControllerState, d: mjx.Data, t, alive):
+        """One walker's control tick from the data of the previous physics step (pure).
+
+        Returns ``(sensors, out, cst, v_target, ctrl, xfrc)``: the joint torques ``ctrl`` are
+        zero unless ``alive``; ``xfrc`` (nbody, 6) carries the scenario's push on the torso.
+        ``mjx_walk.check`` runs this same function against MuJoCo C.
+        """
         s = read_sensors(self.idx, self.mx, d)
         v_t = interp_speed(t, p.speed_t, p.speed_v)
-        out, cst = control_step(p.ctrl, ws.ctrl, s, t, v_t, self.idx, self.ctrl_dt)
-        alive = ~ws.acc.fell & ~ws.acc.diverged
+        out, cst = control_step(p.ctrl, cst, s, t, v_t, self.idx, self.ctrl_dt)
         ctrl = jnp.where(alive, out.ctrl, 0.0)
         in_push = (t >= p.push_t) & (t < p.push_t + p.push_dur) & (p.push_t >= 0)
         xfrc = jnp.zeros((self.mj_model.nbody, 6)).at[self.idx.torso, :3].set(
             jnp.where(in_push, p.push_f, 0.0))
-        d = d.replace(ctrl=ctrl, xfrc_applied=xfrc)
+        return s, out, cst, v_t, ctrl, xfrc
+
+    def fallen(self, s: Sensors):
+        """The fall test: torso mass centre low or torso tilted past 60 degrees."""
+        return (s.torso_com[2] < 0.55 * self.idx.leg_length + 0.25) | (s.torso_R[2, 2] < 0.5)
+
+    def _tick(self, p: WalkerParams, ws: WalkerState, n_end) -> tuple[WalkerState, tuple]:
+        t = ws.tick.astype(jnp.float32) * self.ctrl_dt
+        alive = ~ws.acc.fell & ~ws.acc.diverged
+        s, out, cst, v_t, ctrl, xfrc = self.control(p, ws.ctrl, ws.data, t, alive)
+        d = ws.data.replace(ctrl=ctrl, xfrc_applied=xfrc)
         for _ in range(self.substeps):
             d = mjx.step(self.mx, d)
-        finite = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
-        up = s.torso_R[2, 2]
-        fallen = (s.torso_com[2] < 0.55 * self.idx.leg_length + 0.25) | (up < 0.5)
+        # Divergence: a state that went non-finite (or past any physical speed) is not kept; the
+        # walker stays frozen at its last good state from then on, and its metrics are withheld.
+        good = (jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+                & (jnp.max(jnp.abs(d.qvel)) < DIVERGE_QVEL))
+        frozen = ws.acc.diverged | ~good
+        d = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), d, ws.data)
+        cst = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), cst, ws.ctrl)
+        fallen = self.fallen(s)
         power = jnp.sum(jnp.maximum(ctrl * s.qd, 0.0))
         lead = cst.stance
         ssp = (cst.phase == SSP_HEEL) | (cst.phase == SSP_TOE)
@@ -269,7 +288,7 @@ class Engine:
             v_step=cst.v_avg, vd_step=cst.vd_step,
             step_len=cst.step_length, capped=cst.cap_active, pushing=out.f_des > 0,
             push_err=out.push_dir_err, push_measured=out.push_loaded, f_lead=out.f_lead, power=power, y=s.torso_com[1],
-            fallen=fallen, finite=finite, steady_start=p.steady_start,
+            fallen=fallen, finite=good, steady_start=p.steady_start,
             push_end=cst.push_end, push_cause=cst.push_cause, push_time=cst.push_time,
             f_push=out.f_push_actual, f_cmd=out.f_des, ssp=ssp,
             heel_on=s.heel_force[lead] > f_on, toe_on=s.toe_force[lead] > f_on,

@@ -14,7 +14,8 @@ class MetricAcc:
 
     fell: jax.Array  # bool
     t_fall: jax.Array  # s (-1 when standing)
-    diverged: jax.Array  # bool, non-finite state
+    diverged: jax.Array  # bool, the state went non-finite (or past engine.DIVERGE_QVEL): frozen since
+    t_div: jax.Array  # s (-1 when it did not)
     steps: jax.Array  # touchdowns
     n_steady: jax.Array  # steps in the steady window
     err_sum: jax.Array  # sum of relative per-step speed errors (v_a - v_d)/v_d
@@ -58,7 +59,8 @@ def init_acc(y0) -> MetricAcc:
     """Fresh accumulators."""
     z = jnp.zeros((), jnp.float32)
     i = jnp.zeros((), jnp.int32)
-    return MetricAcc(fell=jnp.asarray(False), t_fall=z - 1.0, diverged=jnp.asarray(False), steps=i,
+    return MetricAcc(fell=jnp.asarray(False), t_fall=z - 1.0, diverged=jnp.asarray(False), t_div=z - 1.0,
+                     steps=i,
                      n_steady=i, err_sum=z, err_sq=z, err_max=z, v_max=z - 1e9, v_min=z + 1e9,
                      len_sum=z, len_sq=z, push_err_sum=z, push_err_max=z, push_ticks=i,
                      cap_count=i, unload_ticks=i, unload_max_run=i, unload_run=i, energy=z,
@@ -73,7 +75,11 @@ def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len
                push_err, push_measured, f_lead, power, y, fallen, finite, steady_start,
                push_end, push_cause, push_time, f_push, f_cmd, ssp, heel_on, toe_on, heel_toe,
                leg_gap, v) -> MetricAcc:
-    """Add one control tick (pure); ``tick`` counts control ticks from 0 (int)."""
+    """Add one control tick (pure); ``tick`` counts control ticks from 0 (int).
+
+    ``finite``: the state after this tick is finite and within bounds; a walker whose state is not
+    is flagged ``diverged`` at ``t`` (also after a fall: its physics is no longer trustworthy).
+    """
     alive = ~a.fell & ~a.diverged
     in_window = alive & (t >= steady_start)
     # 1 s moving average of the torso speed: 10 ms bins in a ring, the window's mean after each bin.
@@ -88,7 +94,7 @@ def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len
     ended = alive & push_end
     ssp_kind = jnp.where(heel_on & ~toe_on, 0, jnp.where(toe_on & ~heel_on, 1, jnp.where(heel_on, 2, 3)))
     fell_now = alive & fallen
-    div_now = alive & ~finite
+    div_now = ~a.diverged & ~finite
     step = alive & new_step
     steady = step & (t >= steady_start) & (a.steps >= 2)
     rel = (v_step - vd_step) / jnp.maximum(vd_step, 1e-3)
@@ -98,7 +104,7 @@ def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len
     run = jnp.where(unloaded, a.unload_run + 1, 0)
     return a.replace(
         fell=a.fell | fell_now, t_fall=jnp.where(fell_now, t, a.t_fall),
-        diverged=a.diverged | div_now,
+        diverged=a.diverged | div_now, t_div=jnp.where(div_now, t, a.t_div),
         steps=a.steps + step,
         n_steady=a.n_steady + steady,
         err_sum=a.err_sum + jnp.where(steady, rel, 0.0),
@@ -139,7 +145,8 @@ def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float
 
     A metric that cannot be computed is NaN (null in JSON and Parquet) and the row's ``missing``
     says why, group by group (empty when everything was computed); ``t_fall`` is ``None`` for a
-    walker that did not fall. ``steady_start`` (s, per walker or one value) and ``t_end`` (s)
+    walker that did not fall, ``t_diverged`` for one that did not diverge; a diverged walker's
+    float metrics are all NaN (``_withhold``). ``steady_start`` (s, per walker or one value) and ``t_end`` (s)
     let the reasons name the steady window.
     """
     a = jax.tree.map(np.asarray, acc)
@@ -163,6 +170,7 @@ def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float
             "fell": bool(a.fell[i]),
             "t_fall": float(a.t_fall[i]) if bool(a.fell[i]) else None,
             "diverged": bool(a.diverged[i]),
+            "t_diverged": float(a.t_div[i]) if bool(a.diverged[i]) else None,
             "time": float(a.t[i]),
             "distance": dist,
             "steps": int(a.steps[i]),
@@ -197,8 +205,24 @@ def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float
             "speed_1s_min": float(a.v_avg_min[i]) if mband else float("nan"),
             "speed_1s_max": float(a.v_avg_max[i]) if mband else float("nan"),
         })
-        rows[-1]["missing"] = _missing(rows[-1], float(ss[i]), t_end)
+        if rows[-1]["diverged"]:
+            _withhold(rows[-1])
+        else:
+            rows[-1]["missing"] = _missing(rows[-1], float(ss[i]), t_end)
     return rows
+
+
+KEPT_WHEN_DIVERGED = ("time", "t_fall", "t_diverged")  # the float entries a diverged row keeps
+
+
+def _withhold(r: dict) -> None:
+    """A diverged walker's row: every float metric NaN (null in JSON and Parquet, left out of
+    means), the flags, event counts up to the divergence and the times kept, ``missing`` saying why."""
+    for k, v in r.items():
+        if isinstance(v, float) and k not in KEPT_WHEN_DIVERGED:
+            r[k] = float("nan")
+    r["missing"] = (f"all float metrics: the state diverged at {r['t_diverged']:.3f} s (non-finite or "
+                    f"past any physical speed; frozen since), so they are withheld")
 
 
 def _missing(r: dict, steady_start: float, t_end: float | None) -> str:

@@ -153,3 +153,59 @@ def test_fig7_draws_all_panels_or_notes(tmp_path, kind):
         frames.update({f"out.{k}": getattr(fr.out, k) for k in ("f_des", "f_push_actual", "push_dir_err")})
     p = report.fig7(frames, cfg, tmp_path / "fig7.png")
     assert p.read_bytes()[:8] == PNG and p.stat().st_size > 20000
+
+
+# --------------------------------------------------------------------------- spoiled chunks
+
+
+def _best(out):
+    with open(out / "report" / "best.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("spoil", ["truncated", "garbage", "foreign"])
+def test_a_bad_chunk_is_named_and_skipped(tmp_path, capsys, spoil):
+    """A truncated, garbage or foreign Parquet file in chunks/: named on stderr, the others reported."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    spec, out = fake_sweep(tmp_path, GRID, grid_metrics)  # 24 walkers in 6 chunks of 4
+    bad = sweep.chunk_path(out, 2)
+    if spoil == "truncated":  # a copy cut short
+        bad.write_bytes(bad.read_bytes()[: bad.stat().st_size // 2])
+    elif spoil == "garbage":
+        bad.write_bytes(b"PAR1" + bytes(range(256)) * 8)
+    else:  # readable Parquet, but not rows of this sweep
+        pq.write_table(pa.table({"x": [1, 2]}), out / "chunks" / "chunk-00099.parquet")
+    assert cli.main(["report", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "Traceback" not in cap.err
+    named = bad.name if spoil != "foreign" else "chunk-00099.parquet"
+    assert f"skipped {out / 'chunks' / named}" in cap.err
+    n = 20 if spoil != "foreign" else 24
+    assert f"{n} walkers" in cap.out
+    rows = _best(out)
+    assert sum(int(r["walkers"]) for r in rows) == n
+    if spoil != "foreign":
+        assert "(partial: 20 of 24 walkers finished)" in cap.out
+
+
+def test_a_duplicate_chunk_is_not_counted_twice(tmp_path, capsys):
+    """A stray copy of a chunk (the same walker ids twice) is named and left out."""
+    import shutil
+
+    spec, out = fake_sweep(tmp_path, GRID, grid_metrics)
+    assert cli.main(["report", str(out)]) == 0
+    clean = _best(out)
+    capsys.readouterr()
+    # copies that sort before and after the original; one under another chunk's name would be
+    # caught the same way (its walker ids are already read)
+    shutil.copy(sweep.chunk_path(out, 0), out / "chunks" / "chunk-00000 (copy).parquet")
+    shutil.copy(sweep.chunk_path(out, 3), out / "chunks" / "chunk-00003.parquet.bak.parquet")
+    assert cli.main(["report", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "24 walkers" in cap.out and "partial" not in cap.out
+    assert "chunk-00000 (copy).parquet: duplicate: walkers 0-3 (4) already read from chunk-00000.parquet" in cap.err
+    assert "chunk-00003.parquet.bak.parquet: duplicate: walkers 12-15 (4) already read from chunk-00003.parquet" in cap.err
+    assert _best(out) == clean  # same ranking, same counts per point
+    assert sweep.read_rows(out).num_rows == 24

@@ -143,6 +143,34 @@ def _pad_knots(profile):
     return arr[:, 0], arr[:, 1]
 
 
+def staggered_stance(stance, toe_pitch, r, ankle_height, toe_to_ankle, iters: int = 40):
+    """Leg-line angles (lead > 0 ahead, trail < 0 behind) of a standing pose, rad.
+
+    The leading sole is flat; the trailing foot stands on its toe line with the heel raised by
+    ``toe_pitch``; both legs have the hip -> ankle length ``r`` (m) and meet at one hip height; the
+    ankles are ``stance`` apart (m). With ``toe_pitch`` = 0 the pose is symmetric, a = asin(stance/2r).
+    The leading angle is found by bisection on [0, asin(0.9)] (the stance grows with it there).
+    """
+    z_trail = toe_to_ankle * jnp.sin(toe_pitch) + ankle_height * jnp.cos(toe_pitch)  # ankle above floor
+
+    def trail(a_lead):
+        dz = jnp.clip(ankle_height + r * jnp.cos(a_lead) - z_trail, -r, r)
+        return -jnp.arccos(dz / r)
+
+    def gap(a_lead):
+        return r * jnp.sin(a_lead) - r * jnp.sin(trail(a_lead)) - stance
+
+    def bisect(_, lohi):
+        lo, hi = lohi
+        mid = 0.5 * (lo + hi)
+        below = gap(mid) < 0.0
+        return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+
+    lo, hi = jax.lax.fori_loop(0, iters, bisect, (jnp.zeros_like(stance), jnp.zeros_like(stance) + jnp.arcsin(0.9)))
+    a_lead = 0.5 * (lo + hi)
+    return a_lead, trail(a_lead)
+
+
 class Engine:
     """The robot in MJX plus the controller, ready to roll out batches of walkers."""
 
@@ -215,12 +243,16 @@ class Engine:
         l1, l2 = idx.thigh_length, idx.calf_length
         r = jnp.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * jnp.cos(k))  # hip -> ankle, m
         delta = jnp.arctan2(l2 * jnp.sin(k), l1 + l2 * jnp.cos(k))  # thigh to hip-ankle line, rad
-        # Leg-line angles: kick start both legs at 0; standing start the left ahead by start_stance.
-        a = jnp.where(stand, jnp.arcsin(jnp.clip(0.5 * p.start_stance / r, -0.9, 0.9)), 0.0)
-        lines = jnp.stack([a, -a])
+        # Leg-line angles: kick start both legs at 0; standing start the left ahead of the right by
+        # start_stance, the right heel raised by stand_toe_pitch (on its toe).
+        phi = jnp.where(stand, p.ctrl.stand_toe_pitch, 0.0)
+        a_lead, a_trail = staggered_stance(jnp.where(stand, p.start_stance, 0.0), phi, r,
+                                           idx.ankle_height, idx.toe_to_ankle)
+        lines = jnp.stack([a_lead, a_trail])
         hip_pitch = lines + delta
-        qpos = qpos.at[knee].set(k).at[hip_p].set(hip_pitch).at[ank_p].set(k - hip_pitch)  # soles level
-        qpos = qpos.at[lay["qpos_z"]].add(-((l1 + l2) - r * jnp.cos(a)))
+        foot_pitch = jnp.stack([0.0, -phi])  # toe up > 0
+        qpos = qpos.at[knee].set(k).at[hip_p].set(hip_pitch).at[ank_p].set(foot_pitch + k - hip_pitch)
+        qpos = qpos.at[lay["qpos_z"]].add(-((l1 + l2) - r * jnp.cos(a_lead)))
         key = jax.random.PRNGKey(p.seed)
         noise = jax.random.normal(key, (len(idx.joint_qadr),)) * p.init_noise
         qpos = qpos.at[jnp.asarray(idx.joint_qadr)].add(noise)

@@ -56,6 +56,7 @@ class RobotIndex:
     calf_length: float  # knee to ankle, m
     ankle_height: float  # ankle axis above the sole, m
     heel_to_ankle: float  # ankle axis ahead of the heel line, m
+    toe_to_ankle: float  # toe line ahead of the ankle axis, m
     # Joint slots (positions in the 21-vector) by role.
     waist: np.ndarray  # (3,) yaw, roll, pitch
     hip: np.ndarray  # (2, 3) per side: yaw, roll, pitch
@@ -134,6 +135,7 @@ def build_index(m: mujoco.MjModel) -> RobotIndex:
         thigh_length=float(-m.body_pos[body("left_calf")][2]),
         calf_length=float(-m.body_pos[body("left_foot")][2]),
         ankle_height=float(-heel[2]), heel_to_ankle=float(-heel[1]),
+        toe_to_ankle=float(m.site_pos[site("left_toe")][1]),
         waist=np.array([slot[n] for n in ("waist_yaw", "waist_roll", "waist_pitch")]),
         hip=np.array([[slot[f"{s}_hip_{a}"] for a in ("yaw", "roll", "pitch")] for s in SIDES]),
         knee=np.array([slot[f"{s}_knee"] for s in SIDES]),

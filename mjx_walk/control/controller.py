@@ -175,7 +175,13 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     # ankle torque -tau rotates the leg about +x, i.e. moves the COM to -Y) ...
     tau_stand = -p.kp_stand * (s.com[1] - 0.5 * (s.sole_pos[0][1] + s.sole_pos[1][1])) \
         - p.kd_stand * s.torso_com_vel[1]
-    tau_flat = -p.kp_rocker * pitch_feet - p.kd_rocker * s.qd[ap]
+    # (the trailing foot, with stand_toe_pitch > 0, on its toe at that heel-up angle)
+    stand_pitch = jnp.where(jnp.arange(2) == k.other, -p.stand_toe_pitch, 0.0)
+    tau_flat = p.kp_rocker * (stand_pitch - pitch_feet) - p.kd_rocker * s.qd[ap]
+    # On its toe the trailing foot no longer makes the triangle rigid: the leading ankle then holds
+    # the mass centre stand_com_ahead in front of the leading heel (it would topple over the heel).
+    tau_com = -p.kp_stand * (s.com[1] - s.heel_pos[lead][1] - p.stand_com_ahead) - p.kd_stand * s.torso_com_vel[1]
+    tau_flat = tau_flat.at[lead].add(jnp.where(p.stand_toe_pitch > 0.0, tau_com, 0.0))
     tau_stand_p = jnp.where(p.flat_foot > 0.5, 0.5 * tau_stand, tau_flat)
     tau = jnp.where(k.standing, tau.at[ap].set(tau_stand_p), tau.at[ap[lead]].add(tau_ap))
     # Through the landing impact the trailing foot (the stance foot until touchdown, now on its

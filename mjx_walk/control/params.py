@@ -81,6 +81,8 @@ class ControllerConfig:
     min_swing_time: float = 0.15  # touchdown not accepted before this, s
     start_time: float = 0.5  # standing start: the manual start command (first push) at this time, s
     start_push_tar: float = 0.0  # standing start: the first push ends when TAR over the leading heel reaches this, rad (0: the mass centre over the heel)
+    stand_com_ahead: float = 0.03  # standing on the trailing toe: the leading ankle holds the mass centre this far ahead of the leading heel, m
+    stand_toe_pitch: float = 0.0  # standing start: the trailing foot stands on its toe, heel raised by this, rad (0: both soles flat, symmetric stance)
     # Standing test: > 0.5 holds the machine in DSP (both feet down, no push, no lift-off).
     stand_only: float = 0.0
     kp_stand: float = 600.0  # standing test: ankle-pitch torque per m of COM ahead of mid-feet, N m/m
@@ -90,12 +92,14 @@ class ControllerConfig:
         """Refuse gains that cannot make sense."""
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch", "start_push_tar"):  # may be < 0
+            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch", "start_push_tar", "stand_com_ahead"):  # may be < 0
                 continue
             if v < 0:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")
         if self.k_vf < 1.0:
             raise ValueError(f"k_vf must be >= 1 (the paper's k_vf >= 1), got {self.k_vf}")
+        if self.stand_toe_pitch > 0.8:
+            raise ValueError(f"stand_toe_pitch must be within [0, 0.8] rad, got {self.stand_toe_pitch}")
         if abs(self.start_push_tar) > 1.0:
             raise ValueError(f"start_push_tar must be within [-1, 1] rad, got {self.start_push_tar}")
         if self.f_liftoff >= self.f_contact:

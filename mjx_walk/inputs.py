@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -172,16 +171,3 @@ def claim_run_dir(out: str | None, force: bool = False, root: str = "runs",
         _probe(p, "run folder")
         return p
     raise InputError(f"{base}: 9999 runs named {stamp}-*; give --out")
-
-
-def remove_if_empty(p: Path) -> None:
-    """Remove folder ``p`` when nothing was written in it (a run that stopped before writing)."""
-    try:
-        p.rmdir()
-    except OSError:
-        pass
-
-
-def say(prog: str, message: str) -> None:
-    """One line on stderr."""
-    print(f"{prog}: {message}", file=sys.stderr)

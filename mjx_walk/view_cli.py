@@ -63,7 +63,7 @@ def register(sub) -> None:
     g.add_argument("--worst", type=inputs.count(1), metavar="N", help="the N worst by --metric (fallen first)")
     g.add_argument("--where", metavar="EXPR",
                    help='filter rows, e.g. "fell", "not fell and speed_err_rms < 0.1", '
-                        '"controller.k1 > 30"')
+                        '"controller.k1 > 30" (at most 1000 characters; arithmetic in floats)')
     g.add_argument("--metric", default="speed_err_rms", help="ranking metric (lower is better)")
     g.add_argument("--limit", type=inputs.count(1), default=4,
                    help="at most this many walkers for --where alone (default 4)")

@@ -134,7 +134,7 @@ CASES = [
     # --- the --where language of view: bounded
     Case("where-power-tower", VIEW + ["--where", "10**10**10 < 1"], "matches none", hang=True),
     Case("where-int-power", VIEW + ["--where", "walker + 9**9**9 < 0"], "matches none", hang=True),
-    Case("where-string-repeat", VIEW + ["--where", "missing * 10**12 == 'x'"], "matches none", hang=True),
+    Case("where-string-repeat", VIEW + ["--where", "'ab' * 10**12 == 'x'"], "matches none", hang=True),
     Case("where-division-by-zero", VIEW + ["--where", "1/0 < 0"], "matches none"),
     Case("where-too-long", VIEW + ["--where", " or ".join(["walker == 1"] * 200)], "characters", hang=True),
     Case("where-too-deep", VIEW + ["--where", "-" * 900 + "1 > 0"], "--where", hang=True),

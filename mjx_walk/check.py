@@ -427,7 +427,7 @@ def run_check(cfg, duration: float, stage=None, progress=None) -> dict:
     fb = ref.run(p1, ws0, duration, progress=progress)
     wall_c = time.perf_counter() - t0
     rep = compare(fa, fb)
-    rep["wall_s"] = {"mjx": wall_mjx, "c": wall_c}
+    rep["wall_s"] = {"mjx": wall_mjx - res.compile_s, "mjx_compile": res.compile_s, "c": wall_c}
     rep["mjx_row"] = res.rows[0]
     return {"report": rep, "mjx": fa, "c": fb, "engine": eng}
 

@@ -51,7 +51,8 @@ def cmd_check(a) -> int:
           + (f", time differences up to {max(map(abs, sw['dt'])) * 1e3:.3g} ms" if sw["dt"] else "")
           + (f"; the first unpaired one at {sw['first_mismatch']:.3f} s" if sw["first_mismatch"] is not None else "")
           + f"\n  the first {len(first)} on MJX at {', '.join(first)} s")
-    print(f"MJX {rep['wall_s']['mjx']:.1f} s, MuJoCo C + JAX controller {rep['wall_s']['c']:.1f} s; "
+    print(f"MJX {rep['wall_s']['mjx']:.1f} s (+ {rep['wall_s']['mjx_compile']:.1f} s compiling or loading), "
+          f"MuJoCo C + JAX controller {rep['wall_s']['c']:.1f} s; "
           f"{'all signals within tolerance' if rep['pass'] else 'some signals out of tolerance (*)'}")
     if a.out:
         from mjx_walk.sweep import write_json_atomic

@@ -190,8 +190,13 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     hold = (k.phase == LIP) & (p.lip_trail_hold > 0.5) & (p.flat_foot <= 0.5) & ~k.standing
     tau = tau.at[ap[o]].add(jnp.where(hold, two_point_foot_torque(p, s, o, pitch_feet[o], True, idx), 0.0))
     # ... and both ankle rolls hold it laterally (an ankle-roll torque -tau pushes the leg to -X).
-    tau_stand_x = -p.kp_stand * (s.com[0] - 0.5 * (s.sole_pos[0][0] + s.sole_pos[1][0])) \
-        - p.kd_stand * s.torso_com_vel[0]
+    # Open question: with both soles flat and every other joint held, MuJoCo moves the mass centre
+    # to -X for a positive torque on both ankle rolls, the opposite of this law; the law with that
+    # sign flipped fell sooner (24/24 within 1.1 s, 2026-12-17 CPU sweep), so it stays as it was.
+    # (laterally toward the leading foot by stand_com_side of the way from the middle of the feet)
+    mid_x = 0.5 * (s.sole_pos[0][0] + s.sole_pos[1][0])
+    x_ref = mid_x + p.stand_com_side * (s.sole_pos[lead][0] - mid_x)
+    tau_stand_x = -p.kp_stand * (s.com[0] - x_ref) - p.kd_stand * s.torso_com_vel[0]
     ar = jnp.asarray(idx.ankle_roll)
     _, roll_tor, _ = euler_zmyx_angles(s.torso_R)
     roll_rate = -s.torso_omega[1]
@@ -235,6 +240,11 @@ def arm_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
 LIMB_LAWS = (torso_law, trailing_leg_law, swing_leg_law, pelvis_law, stance_leg_law, arm_law)
 
 
+def push_force(p, st: ControllerState):
+    """Magnitude of this step's push, N: f(i) of eq. (3), or ``f_start`` for the first push out of STAND (the manual start)."""
+    return jnp.where((st.step == 0) & (p.f_start > 0.0), p.f_start, st.f_push)
+
+
 def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotIndex, dt):
     """One control tick of the paper's controller (pure)."""
     # Swing phase from TAR for the touchdown test, before the phase update.
@@ -260,7 +270,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         tar=tar_lead, length=length, tar_land=tar_land,
         s_swing=jnp.where(in_double, 0.0, swing.swing_progress(tar_lead, st.swing_tar0, tar_land,
                                                                 p.swing_min_sweep)),
-        f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, st.f_push, 0.0), direction=direction,
+        f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, push_force(p, st), 0.0), direction=direction,
         side_sign=jnp.where(other == 0, -1.0, 1.0),
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
         r_tor_d=euler_zmyx_matrix(0.0, 0.0, -p.torso_pitch), in_double=in_double,

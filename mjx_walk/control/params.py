@@ -21,6 +21,7 @@ class ControllerConfig:
     k1: float = 115.0  # N per (m/s), = k_p
     k2: float = 26.0  # N per (m/s), = k_d / T
     f_init: float = 150.0  # f(0), N
+    f_start: float = 0.0  # standing start: the first push out of STAND (the manual start), N (0: f(0) = f_init); eq. (3) then starts from f_init
     f_min: float = 0.0  # lower bound of the push magnitude, N
     push_sweep: float = 0.022  # the push ends when TAR over the leading heel has risen by this much since the push began, rad (sensor event)
     push_min_time: float = 0.02  # the trailing foot's lift-off ends the push only after this, s
@@ -82,6 +83,7 @@ class ControllerConfig:
     start_time: float = 0.5  # standing start: the manual start command (first push) at this time, s
     start_push_tar: float = 0.0  # standing start: the first push ends when TAR over the leading heel reaches this, rad (0: the mass centre over the heel)
     stand_com_ahead: float = 0.03  # standing on the trailing toe: the leading ankle holds the mass centre this far ahead of the leading heel, m
+    stand_com_side: float = 0.0  # standing: the ankle rolls hold the mass centre this share of the way from the middle of the feet to the leading foot (0: the middle)
     stand_toe_pitch: float = 0.0  # standing start: the trailing foot stands on its toe, heel raised by this, rad (0: both soles flat, symmetric stance)
     # Standing test: > 0.5 holds the machine in DSP (both feet down, no push, no lift-off).
     stand_only: float = 0.0
@@ -98,6 +100,8 @@ class ControllerConfig:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")
         if self.k_vf < 1.0:
             raise ValueError(f"k_vf must be >= 1 (the paper's k_vf >= 1), got {self.k_vf}")
+        if self.stand_com_side > 1.0:
+            raise ValueError(f"stand_com_side must be within [0, 1], got {self.stand_com_side}")
         if self.stand_toe_pitch > 0.8:
             raise ValueError(f"stand_toe_pitch must be within [0, 0.8] rad, got {self.stand_toe_pitch}")
         if abs(self.start_push_tar) > 1.0:

@@ -392,10 +392,27 @@ def cmd_bench(a) -> int:
         walkers = [int(x) for x in a.walkers.split(",") if x.strip()]
     except ValueError:
         raise cli.UsageError(f"--walkers must be a comma-separated list of integers, got {a.walkers!r}")
+    from mjx_walk import inputs
+    from mjx_walk.config import MAX_WALKERS
+
     if not walkers or min(walkers) < 1:
         raise cli.UsageError("--walkers needs at least one batch size >= 1")
+    if max(walkers) > MAX_WALKERS:
+        raise cli.UsageError(f"--walkers: each batch size must be <= {MAX_WALKERS} (one batch, "
+                             f"as scenario.walkers), got {max(walkers)}")
+    if len(walkers) > MAX_BATCH_SIZES:
+        raise cli.UsageError(f"--walkers: at most {MAX_BATCH_SIZES} batch sizes, got {len(walkers)}")
     if a.steps < 1 or a.repeats < 1:
         raise cli.UsageError("--steps and --repeats must be >= 1")
+    if a.steps > MAX_STEPS or a.repeats > MAX_REPEATS:
+        raise cli.UsageError(f"--steps must be <= {MAX_STEPS} and --repeats <= {MAX_REPEATS}, "
+                             f"got {a.steps} and {a.repeats}")
+    for path, flag in ((a.json, "--json"), (a.append, "--append")):  # before measuring, not after
+        if path:
+            try:
+                inputs.check_file_target(path, flag)
+            except inputs.InputError as e:
+                raise cli.UsageError(str(e)) from None
     cfg = cli._load_config(a.config, a.set)
     # No persistent cache in this process: "JIT s (cold)" must not read an earlier run's entries
     # (an H200 row once showed 10.8 s for a 43 s compile). The warm-start processes use the cache.
@@ -421,6 +438,11 @@ def cmd_bench(a) -> int:
         os.replace(tmp, a.append)
         print(f"appended {len(rows)} row(s) to {a.append}")
     return 0
+
+
+MAX_BATCH_SIZES = 32  # --walkers entries (each one compiles two programs)
+MAX_STEPS = 10 ** 6  # --steps: control ticks per timed call
+MAX_REPEATS = 1000
 
 
 def register(sub) -> None:

@@ -139,6 +139,12 @@ CASES = [
     Case("where-too-long", VIEW + ["--where", " or ".join(["walker == 1"] * 200)], "characters", hang=True),
     Case("where-too-deep", VIEW + ["--where", "-" * 900 + "1 > 0"], "--where", hang=True),
     Case("where-code", VIEW + ["--where", "__import__('os').system('true')"], "--where"),
+    # --- bench: batch sizes, counts and output files checked before anything is measured
+    Case("bench-walkers-2e6", ["bench", "--walkers", "2000000"], "each batch size must be <= 1048576",
+         hang=True),
+    Case("bench-walkers-text", ["bench", "--walkers", "4,x"], "--walkers must be a comma-separated"),
+    Case("bench-steps-1e7", ["bench", "--walkers", "1", "--steps", "10000000"], "--steps must be <="),
+    Case("bench-json-no-folder", ["bench", "--walkers", "1", "--json", "{tmp}/no/b.json"], "--json"),
     # --- the console script (a fresh process: native stderr diverted, JAX imported)
     Case("proc-config-binary", ["run", "{tmp}/g.toml", "--out", "{out}"], "g.toml: not UTF-8",
          {"g.toml": b"\xff\xfe\x00garbage"}, proc=True),

@@ -513,11 +513,16 @@ def write_json_atomic(path: Path, obj: Any) -> None:
     """Write standard JSON (null for NaN) to a temp name in the same folder, fsync, rename over ``path``."""
     path = Path(path)
     tmp = _tmp_name(path)
-    with open(tmp, "w") as f:
-        json.dump(json_safe(obj), f, indent=1, allow_nan=False, default=_json_default)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            json.dump(json_safe(obj), f, indent=1, allow_nan=False, default=_json_default)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:  # a full disk, Ctrl-C: the old file stays whole, no temp file stays
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
     _fsync_dir(path.parent)
 
 
@@ -715,16 +720,51 @@ class SweepResult:
     loaded_count: int = 0  # ... of which loaded whole from the executable cache
 
 
+LOCK_NAME = ".lock"
+
+
 def _lock(out: Path):
+    """Hold ``out/.lock`` exclusively (``flock``) for the sweep's lifetime; it holds our pid.
+
+    The kernel drops a ``flock`` when its process ends, however it ends (SIGKILL included), so a
+    lock file left by a dead sweep is stale by construction: the next sweep takes it over. Only
+    a live writer refuses a second sweep into the same folder.
+    """
     import fcntl
 
-    f = open(out / ".lock", "w")
+    f = open(out / LOCK_NAME, "a+")
     try:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
+        f.seek(0)
+        holder = f.read().strip()[:40]
         f.close()
-        raise SweepError(f"{out}: another sweep is writing this directory") from None
+        who = f" (pid {holder})" if holder.isdigit() else ""
+        raise SweepError(f"{out}: another sweep{who} is writing this directory; wait for it to "
+                         f"finish (or stop it), then rerun with --resume") from None
+    f.seek(0)
+    f.truncate()
+    f.write(f"{os.getpid()}\n")
+    f.flush()
     return f
+
+
+QUARANTINE = "quarantine"  # bad chunk files moved aside by a resumed sweep (never deleted)
+
+
+def _quarantine(out: Path, p: Path, why: str) -> Path | None:
+    """Move ``p`` to ``out/quarantine/`` (out of the rows) and say so; None if it cannot move."""
+    q = out / QUARANTINE
+    dest = q / f"{p.name}.{time.strftime('%Y%m%d-%H%M%S')}.{os.getpid()}"
+    try:
+        q.mkdir(exist_ok=True)
+        os.replace(p, dest)
+    except OSError as e:
+        print(f"mjx-walk sweep: {p}: {why}; could not move it aside ({e}); it is rewritten",
+              file=sys.stderr)
+        return None
+    print(f"mjx-walk sweep: {p}: {why}; moved to {dest} and the chunk runs again", file=sys.stderr)
+    return dest
 
 
 def _chunk_done(out: Path, k: int, expect: list[int]) -> bool:
@@ -733,15 +773,27 @@ def _chunk_done(out: Path, k: int, expect: list[int]) -> bool:
     p = chunk_path(out, k)
     if not p.exists():
         return False
+    why = None
     try:
         w = pq.read_table(p, columns=["walker"]).column("walker").to_pylist()
-    except Exception:  # noqa: BLE001 - unreadable: run the chunk again
-        w = None
-    if w != expect:
-        print(f"mjx-walk sweep: {p.name} is unreadable or holds other walkers; running it again",
-              file=sys.stderr)
+    except Exception as e:  # noqa: BLE001 - truncated, garbage, foreign: run the chunk again
+        msg = str(e).splitlines()[0][:120] if str(e) else type(e).__name__
+        why = f"unreadable ({msg})"
+    else:
+        if w != expect:
+            why = (f"holds walkers {_ids_text(w) if w else 'none'}, not {_ids_text(expect)} "
+                   f"(not this sweep's chunk {k})")
+    if why is not None:
+        _quarantine(out, p, why)
         return False
     return True
+
+
+def _foreign_files(out: Path, n_chunks: int) -> list[Path]:
+    """Files in ``out/chunks`` that are not a chunk name of this sweep (nor a hidden temp file)."""
+    own = {chunk_path(out, k).name for k in range(n_chunks)}
+    return sorted(f for f in (out / "chunks").iterdir()
+                  if f.name not in own and not f.name.startswith("."))
 
 
 def chunk_params(eng, spec: Spec, walkers: list[Walker], batch: int):
@@ -823,6 +875,9 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
         for k in range(n_chunks):
             ids = list(range(k * batch, min((k + 1) * batch, n)))
             (skipped if old is not None and _chunk_done(out, k, ids) else todo).append(k)
+        for f in _foreign_files(out, n_chunks):  # a copy, a stray file: never read as rows here
+            print(f"mjx-walk sweep: ignoring {f}: not a chunk of this sweep (report skips it too)",
+                  file=sys.stderr)
         import jax
 
         git = git_revision()

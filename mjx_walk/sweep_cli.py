@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 from mjx_walk import inputs
 
@@ -75,8 +76,14 @@ def cmd_sweep(a) -> int:
         print(f"mjx-walk sweep: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("\nmjx-walk sweep: interrupted; finished chunks are kept, rerun with --resume",
-              file=sys.stderr)
+        import shlex
+
+        kept = len(list((Path(a.out) / "chunks").glob("chunk-*.parquet")))
+        cmd = ["mjx-walk", "sweep", a.spec, "--out", a.out, "--resume"]
+        if a.batch is not None:
+            cmd += ["--batch", str(a.batch)]
+        print(f"\nmjx-walk sweep: interrupted; the chunk being run was discarded, {kept} finished "
+              f"chunk(s) kept in {a.out}; to resume: {shlex.join(cmd)}", file=sys.stderr)
         return 130
     t = res.manifest["chunk_timings"]
     rate = sum(v["walkers"] for v in t.values()) * res.manifest["ticks"] / max(

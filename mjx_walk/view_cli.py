@@ -79,6 +79,10 @@ def register(sub) -> None:
                    help="spawn the native viewer (default when $DISPLAY is set and no other sink)")
     s.add_argument("--png", metavar="FILE.png", help="also render frames with MuJoCo into one PNG strip")
     s.add_argument("--png-every", type=inputs.count(1), default=10, help="render every N-th recorded frame")
+    g.add_argument("--alone", action="store_true",
+                   help="re-simulate the chosen walkers in a batch of their own, not in the sweep's "
+                        "chunk layout (faster on a CPU for large chunks; the metrics then agree "
+                        "with the stored rows to float32 rounding, ~1e-6, not bit for bit)")
     v.add_argument("--spacing", type=inputs.finite(0.0, 1000.0, lo_open=False), default=1.0, help="lateral distance between walkers, m")
     v.add_argument("--record-hz", type=inputs.finite(0.0, 1e6), default=60.0, help="trajectory capture rate, Hz (<= 60 logged)")
     v.set_defaults(func=cmd_view)
@@ -341,12 +345,18 @@ def row_config(manifest: dict, row: dict, sets=()):
 
 # --------------------------------------------------------------------------- simulation
 
-def simulate(jobs, duration: float, record_hz: float = 60.0, log=print, reporter=None):
+def simulate(jobs, duration: float, record_hz: float = 60.0, log=print, reporter=None,
+             batch: int | None = None, engine_=None):
     """Re-simulate ``jobs`` = ``[(walker_id, cfg, seed_offset), ...]`` with trajectory capture.
 
     Walkers whose configs share robot and physics settings share one batch (one engine). Returns
     ``[(walker_id, frames_of_one_walker, mj_model, metrics_row), ...]`` in the order of ``jobs``.
     ``reporter`` (:class:`mjx_walk.progress.Reporter`) draws the compile stage and the rollout bar.
+
+    ``batch`` (a sweep's chunk size): run in a batch of exactly that many walkers (the chosen ones
+    first, then copies of the last), the layout the sweep ran them in, so that their rows are
+    reproduced bit for bit (a walker's row does not depend on its neighbours, but XLA's code for
+    another batch size may round differently). ``engine_``: an Engine to use (tests).
     """
     from mjx_walk import cli, engine, viz
     from mjx_walk.progress import Reporter
@@ -359,13 +369,17 @@ def simulate(jobs, duration: float, record_hz: float = 60.0, log=print, reporter
         groups.setdefault((cfg.robot, cfg.sim), []).append((j, wid, cfg, off))
     out: list = [None] * len(jobs)
     for members in groups.values():
-        eng = engine.Engine(members[0][2])
-        params = engine.Engine.stack([eng.params_from_config(c, off) for _, _, c, off in members])
+        eng = engine_ if engine_ is not None else engine.Engine(members[0][2])
+        plist = [eng.params_from_config(c, off) for _, _, c, off in members]
+        layout = batch is not None and len(plist) <= batch
+        if layout:
+            plist += [plist[-1]] * (batch - len(plist))
+        params = eng.stack(plist)
         t0 = time.perf_counter()
         bar = rep.rollout()
         try:
             res = eng.run(params, duration, record=len(members), record_hz=record_hz, progress=bar,
-                          stage=rep.stage)
+                          stage=rep.stage, pad=not layout)
         finally:
             bar.close()
         log(f"  simulated {len(members)} walker(s) x {duration:g} s in {time.perf_counter() - t0:.1f} s "
@@ -389,7 +403,7 @@ def _jobs_from_config(a):
     duration = a.duration if a.duration is not None else cfg.scenario.duration
     infos = {i: {"config": a.config, "seed": cfg.scenario.seed + i, **({"overrides": " ".join(a.set)} if a.set else {})}
              for i in range(n)}
-    return [(i, cfg, i) for i in range(n)], duration, infos, {}
+    return [(i, cfg, i) for i in range(n)], duration, infos, {}, None
 
 
 def _jobs_from_sweep(a):
@@ -411,7 +425,22 @@ def _jobs_from_sweep(a):
         duration = float(manifest.get("duration_s", manifest.get("duration")))
     else:
         duration = float(manifest["base_config"].get("scenario", {}).get("duration", jobs[0][1].scenario.duration))
-    return jobs, duration, infos, expected
+    batch = manifest.get("chunk_size")
+    batch = None if a.alone or not isinstance(batch, int) or batch < 1 else batch
+    return jobs, duration, infos, expected, batch
+
+
+def compare_row(stored: dict, got: dict) -> list[tuple[str, object, object]]:
+    """``(key, stored, now)`` for each metric of ``got`` that differs from the sweep's ``stored``
+    row (NaN, an uncomputable metric, is stored as a null)."""
+    diffs = []
+    for k, v in got.items():
+        if k == "walker":
+            continue
+        now = None if isinstance(v, float) and v != v else v
+        if k not in stored or stored[k] != now:
+            diffs.append((k, stored.get(k), now))
+    return diffs
 
 
 # --------------------------------------------------------------------------- sinks
@@ -507,10 +536,11 @@ def _view(a) -> int:
     rep = Reporter(quiet=getattr(a, "quiet", False))
     with rep.stage("starting (importing JAX and MuJoCo)"):
         from mjx_walk import engine  # noqa: F401
-    jobs, duration, infos, expected = (_jobs_from_sweep if sweep else _jobs_from_config)(a)
+    jobs, duration, infos, expected, batch = (_jobs_from_sweep if sweep else _jobs_from_config)(a)
     ids = [w for w, _, _ in jobs]
-    log(f"mjx-walk view: {len(jobs)} walker(s) {ids} from {a.config}, {duration:g} s simulated")
-    results = simulate(jobs, duration, a.record_hz, log=log, reporter=rep)
+    layout = f" in the sweep's chunk layout ({batch} walkers)" if batch and len(jobs) <= batch else ""
+    log(f"mjx-walk view: {len(jobs)} walker(s) {ids} from {a.config}, {duration:g} s simulated{layout}")
+    results = simulate(jobs, duration, a.record_hz, log=log, reporter=rep, batch=batch)
 
     from mjx_walk import cli, robot, viz
 
@@ -520,9 +550,14 @@ def _view(a) -> int:
     print(cli.format_table(rows, [c for c in cli.SUMMARY_COLS if c in rows[0]]))
     for wid, row in expected.items():
         got = next(r for r in rows if r["walker"] == wid)
-        if "fell" in row and row["fell"] is not None and bool(row["fell"]) != bool(got["fell"]):
-            log(f"  note: walker {wid}: the sweep recorded fell={bool(row['fell'])}, "
-                f"the re-simulation fell={bool(got['fell'])}")
+        diffs = compare_row(row, got)
+        if not diffs:
+            log(f"  walker {wid}: the sweep's row reproduced exactly ({len(got) - 1} metrics)")
+        else:
+            shown = "; ".join(f"{k}: stored {s!r}, now {n!r}" for k, s, n in diffs[:4])
+            more = f"; and {len(diffs) - 4} more" if len(diffs) > 4 else ""
+            log(f"  note: walker {wid}: {len(diffs)} of {len(got) - 1} metrics differ from the "
+                f"sweep's row ({shown}{more})")
         if wid in infos:
             infos[wid].update({f"resim.{k}": v for k, v in got.items() if k != "walker"})
 

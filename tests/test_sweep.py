@@ -299,3 +299,136 @@ values = [0.3, 0.5]
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "complete" and len(man["sessions"]) == 2
     assert set(man["chunk_timings"]) == {"00000", "00001", "00002"}
+
+
+# --------------------------------------------------------------------------- faults
+
+
+def test_a_second_sweep_into_the_folder_is_refused_by_the_lock(swept, eng, tmp_path, capsys):
+    """A live writer holds DIR/.lock (flock, its pid inside): a second sweep is refused, exit 2,
+    nothing written. The kernel drops the flock when the writer dies (SIGKILL), so its stale
+    lock file does not block the next sweep."""
+    s, out, _, _ = swept
+    spec = tmp_path / "s.toml"
+    spec.write_text(TINY + SWEEP5)
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "chunks").iterdir()}
+    man_before = (out / "manifest.json").read_bytes()
+    code = ("import fcntl, os, sys, time; f = open(sys.argv[1], 'a+'); fcntl.flock(f, fcntl.LOCK_EX); "
+            "f.seek(0); f.truncate(); f.write(str(os.getpid())); f.flush(); print('held', flush=True); "
+            "time.sleep(120)")
+    other = subprocess.Popen([sys.executable, "-c", code, str(out / sweep.LOCK_NAME)],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert other.stdout.readline().strip() == "held"
+        with pytest.raises(sweep.SweepError, match=rf"another sweep \(pid {other.pid}\) is writing"):
+            sweep.run_sweep(s, out, engine=eng)
+        assert cli.main(["sweep", str(spec), "--out", str(out), "--resume"]) == 2
+        err = capsys.readouterr().err
+        assert f"another sweep (pid {other.pid}) is writing" in err and "Traceback" not in err
+        assert {p.name: p.stat().st_mtime_ns for p in (out / "chunks").iterdir()} == before
+        assert (out / "manifest.json").read_bytes() == man_before
+    finally:
+        other.kill()
+        other.wait()
+    assert (out / sweep.LOCK_NAME).read_text() == str(other.pid)  # stale: its writer is dead
+    again = sweep.run_sweep(s, out, engine=eng)
+    assert again.ran == [] and again.skipped == [0, 1]
+    assert (out / sweep.LOCK_NAME).read_text().strip() == str(os.getpid())
+
+
+def test_resume_quarantines_a_truncated_or_foreign_chunk_and_reruns_it_bitwise(swept, eng, tmp_path,
+                                                                                capsys):
+    """--resume names a bad chunk file, moves it to DIR/quarantine/ (kept, out of the rows), runs
+    that chunk again; a stray file is named and ignored. The rerun rows are bitwise the first
+    run's (same spec, seeds and chunk layout)."""
+    import shutil
+
+    s, src, _, _ = swept
+    out = tmp_path / "copy"
+    shutil.copytree(src, out)
+    first = ds.dataset(str(src / "chunks")).to_table().sort_by("walker").to_pylist()
+    c0, c1 = out / "chunks" / "chunk-00000.parquet", out / "chunks" / "chunk-00001.parquet"
+    truncated = c1.read_bytes()[: c1.stat().st_size // 2]
+    c1.write_bytes(truncated)
+    foreign = pq.read_table(c0).slice(0, 2)  # a readable Parquet file of other walkers
+    pq.write_table(foreign.set_column(0, "walker", [[100, 101]]), c0)
+    foreign_bytes = c0.read_bytes()
+    stray = out / "chunks" / "notes.parquet"
+    stray.write_bytes(b"not parquet")
+    capsys.readouterr()
+    res = sweep.run_sweep(s, out, resume=True, engine=eng)
+    err = capsys.readouterr().err
+    assert res.ran == [0, 1] and res.skipped == []
+    assert f"{c1}: unreadable" in err and f"{c0}: holds walkers 100-101 (2), not 0-3 (4)" in err
+    assert f"ignoring {stray}" in err
+    moved = {p.name.split(".parquet")[0]: p.read_bytes() for p in (out / sweep.QUARANTINE).iterdir()}
+    assert moved == {"chunk-00000": foreign_bytes, "chunk-00001": truncated}  # kept, not deleted
+    assert stray.read_bytes() == b"not parquet"  # not ours: left where it was
+    again = sweep.read_rows(out, skipped=(skip := [])).to_pylist()
+    assert [p.name for p, _ in skip] == ["notes.parquet"]
+    assert again == first  # every column of every row, bitwise
+
+
+def test_ctrl_c_discards_the_chunk_being_written_and_says_how_to_resume(eng, tmp_path, capsys,
+                                                                        monkeypatch):
+    """SIGINT while chunk 1 sits written but not yet renamed (the commit delay): exit 130, one
+    line with the resume command, no traceback, chunk 0 kept, no temp file left; the resume
+    runs chunks 1-2 and every walker is there once."""
+    import threading
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(TINY + 'replicas = 6\n[[axis]]\nname = "scenario.init_speed"\nvalues = [0.3, 0.5]\n')
+    out = tmp_path / "out"
+    chunks = out / "chunks"
+    monkeypatch.setenv(sweep.COMMIT_DELAY_ENV, "0.5")
+    monkeypatch.setattr(engine_mod, "Engine", lambda cfg: eng)  # the CLI's engine: this one
+    real_write = sweep.write_parquet_atomic
+
+    def write(table, final):
+        if final.name == "chunk-00001.parquet":  # Ctrl-C lands in the sleep before the rename
+            threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
+        real_write(table, final)
+
+    monkeypatch.setattr(sweep, "write_parquet_atomic", write)
+    rc = cli.main(["sweep", str(spec), "--out", str(out), "--batch", str(B)])
+    err = capsys.readouterr().err
+    assert rc == 130, err
+    assert "Traceback" not in err
+    assert (f"interrupted; the chunk being run was discarded, 1 finished chunk(s) kept in {out}; "
+            f"to resume: mjx-walk sweep {spec} --out {out} --resume --batch {B}") in err
+    assert sorted(p.name for p in chunks.iterdir()) == ["chunk-00000.parquet"]  # no temp file
+    assert not list(out.glob(".manifest.json.*"))
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["status"] == "running" and list(man["chunk_timings"]) == ["00000"]
+    monkeypatch.setattr(sweep, "write_parquet_atomic", real_write)
+    res = sweep.run_sweep(sweep.load_spec(spec), out, resume=True, engine=eng)
+    assert res.skipped == [0] and res.ran == [1, 2]
+    assert sorted(ds.dataset(str(chunks)).to_table().column("walker").to_pylist()) == list(range(12))
+
+
+def test_view_reproduces_the_stored_rows_exactly(swept, eng, tmp_path, monkeypatch, capsys):
+    """``mjx-walk view DIR --walker 1 --walker 4`` re-simulates both walkers (in the sweep's chunk
+    layout, each in another lane than in the sweep: 1 was lane 1 of chunk 0, 4 lane 0 of chunk 1)
+    and every metric equals the stored row bit for bit; the CLI says so."""
+    from mjx_walk import view_cli
+
+    s, out, _, _ = swept
+    monkeypatch.setattr(engine_mod, "Engine", lambda cfg: eng)  # view's engine: this one
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    man, rows = view_cli.load_sweep(str(out))
+    by_id = {r["walker"]: r for r in rows}
+    capsys.readouterr()
+    assert cli.main(["view", str(out), "--walker", "1", "--walker", "4",
+                     "--save", str(tmp_path / "v.rrd")]) == 0
+    err = capsys.readouterr().err
+    assert f"in the sweep's chunk layout ({B} walkers)" in err
+    for w in (1, 4):
+        assert f"walker {w}: the sweep's row reproduced exactly" in err, err
+    # the same through the Python functions, value by value
+    jobs = [(w, view_cli.row_config(man, by_id[w]), 0) for w in (1, 4)]
+    got = view_cli.simulate(jobs, man["duration_s"], log=lambda m: None, batch=man["chunk_size"],
+                            engine_=eng)
+    for (w, _, _, row) in got:
+        assert view_cli.compare_row(by_id[w], row) == [], w
+        assert len(row) > 20 and row["distance"] == by_id[w]["distance"]

@@ -36,6 +36,7 @@ import os
 import pickle
 import re
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -48,6 +49,7 @@ from mjx_walk.provenance import versions
 _DIR: str | None = None
 _CODE_HASH: str | None = None
 FORMAT = 1  # bump when the file layout below changes
+STALE_TMP_S = 3600.0  # a .tmp file this old in the store is a killed writer's leftover
 MAX_BYTES_DEFAULT = 4 << 30  # the directory is trimmed to this, oldest use first ($MJX_WALK_EXEC_CACHE_MAX_MB)
 
 stats = {"hits": 0, "misses": 0, "errors": 0}  # this process's lookups (for tests and reports)
@@ -107,6 +109,9 @@ def set_dir(path: str | None) -> None:
             os.makedirs(path, exist_ok=True)
         except OSError:  # not creatable (a file there, no permission): no store
             _DIR = None
+            return
+        with contextlib.suppress(OSError):  # the bound holds at start-up too, not only after a store
+            trim(path)
 
 
 def get_dir() -> str | None:
@@ -310,12 +315,18 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
 
 
 def trim(d: str, max_bytes: int | None = None) -> list[str]:
-    """Delete the least recently used executables until the directory holds ``max_bytes``."""
+    """Delete the least recently used executables until the directory holds ``max_bytes`` (and
+    ``.tmp`` files older than ``STALE_TMP_S``)."""
     if max_bytes is None:
         mb = os.environ.get("MJX_WALK_EXEC_CACHE_MAX_MB")
         max_bytes = int(float(mb) * 2**20) if mb else MAX_BYTES_DEFAULT
     files = []
     for name in os.listdir(d):
+        if name.endswith(".tmp"):  # left by a killed writer; an hour old: no writer is alive
+            with contextlib.suppress(OSError):
+                if os.stat(os.path.join(d, name)).st_mtime < time.time() - STALE_TMP_S:
+                    os.unlink(os.path.join(d, name))
+            continue
         if name.endswith(".exe"):
             st = os.stat(os.path.join(d, name))
             files.append((st.st_mtime, st.st_size, name))

@@ -13,6 +13,10 @@ import sys
 import time
 
 LOG_FILES_KEPT = 20  # native logs kept under <cache root>/logs, newest first
+# <cache root>/jax (JAX's own compilation cache) is trimmed to this at start-up, least recently
+# used entries first ($MJX_WALK_JAX_CACHE_MAX_MB). JAX bounds the folder itself only with the
+# `filelock` package, which this project does not depend on; its entries are ~10 kB to ~10 MB.
+JAX_CACHE_MAX_BYTES_DEFAULT = 1 << 30
 
 
 def cache_root() -> str:
@@ -42,11 +46,49 @@ def enable_compilation_cache(root: str | None = None) -> str:
               f"compiling in memory (set MJX_WALK_CACHE to a writable folder)", file=sys.stderr)
         aot.set_dir(None)
         return root
+    with contextlib.suppress(OSError):
+        trim_jax_cache(path)
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     aot.set_dir(os.path.join(root, "exec"))
     return root
+
+
+def trim_jax_cache(path: str, max_bytes: int | None = None) -> list[str]:
+    """Delete JAX cache entries (``<key>-cache`` with its ``<key>-atime``), least recently used
+    first, until ``path`` holds at most ``max_bytes``; returns the keys removed.
+
+    Last use: the newest of the entry's files' access and modification times (JAX rewrites
+    ``-atime`` on a hit only when it bounds the cache itself; the access time is the kernel's,
+    at worst a day stale under ``relatime``).
+    """
+    if max_bytes is None:
+        mb = os.environ.get("MJX_WALK_JAX_CACHE_MAX_MB")
+        max_bytes = int(float(mb) * 2**20) if mb else JAX_CACHE_MAX_BYTES_DEFAULT
+    entries: dict[str, list] = {}  # key -> [last use, bytes, files]
+    for name in os.listdir(path):
+        key = name.removesuffix("-cache").removesuffix("-atime")
+        if key == name:
+            continue  # not an entry (JAX's .lockfile, anything else)
+        try:
+            st = os.stat(os.path.join(path, name))
+        except OSError:
+            continue
+        e = entries.setdefault(key, [0.0, 0, []])
+        e[0] = max(e[0], st.st_atime, st.st_mtime)
+        e[1] += st.st_size
+        e[2].append(name)
+    total, removed = sum(e[1] for e in entries.values()), []
+    for key, (_, size, names) in sorted(entries.items(), key=lambda kv: kv[1][0]):
+        if total <= max_bytes:
+            break
+        for name in sorted(names):  # "-atime" before "-cache": never an entry without its time
+            with contextlib.suppress(OSError):
+                os.unlink(os.path.join(path, name))
+        total -= size
+        removed.append(key)
+    return removed
 
 
 def quiet_python_logs() -> None:

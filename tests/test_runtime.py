@@ -58,3 +58,54 @@ def test_unusable_cache_folder_warns_and_runs_in_memory(tmp_path, monkeypatch, c
         assert "is not usable" in capsys.readouterr().err
     finally:
         aot.set_dir(old)
+
+
+def _entry(d, key, size, t, atime=True):
+    for suffix, n in (("-cache", size), ("-atime", 8)) if atime else (("-cache", size),):
+        p = d / f"{key}{suffix}"
+        p.write_bytes(b"x" * n)
+        os.utime(p, (t, t))
+
+
+def test_jax_cache_is_trimmed_least_recently_used_first(tmp_path):
+    d = tmp_path / "jax"
+    d.mkdir()
+    _entry(d, "jit_a-1", 1000, 100)
+    _entry(d, "jit_b-2", 1000, 300, atime=False)
+    _entry(d, "jit_c-3", 1000, 200)
+    (d / ".lockfile").write_text("")  # not an entry: never counted or removed
+    assert runtime.trim_jax_cache(str(d), max_bytes=2100) == ["jit_a-1"]
+    assert runtime.trim_jax_cache(str(d), max_bytes=1000) == ["jit_c-3"]
+    assert sorted(os.listdir(d)) == [".lockfile", "jit_b-2-cache"]
+    assert runtime.trim_jax_cache(str(d), max_bytes=1000) == []
+
+
+def test_enable_compilation_cache_bounds_both_cache_folders(tmp_path, monkeypatch):
+    """At start-up <root>/jax is trimmed to $MJX_WALK_JAX_CACHE_MAX_MB and <root>/exec to
+    $MJX_WALK_EXEC_CACHE_MAX_MB (an hour-old .tmp there goes too); JAX's settings untouched here."""
+    import jax
+
+    from mjx_walk import aot
+
+    jax_dir, exec_dir = tmp_path / "jax", tmp_path / "exec"
+    jax_dir.mkdir()
+    exec_dir.mkdir()
+    for i in range(4):
+        _entry(jax_dir, f"jit_f-{i}", 2**20, 100 + i)
+        p = exec_dir / f"{i}.exe"
+        p.write_bytes(b"x" * 2**20)
+        os.utime(p, (100 + i, 100 + i))
+    stale, fresh = exec_dir / "old.tmp", exec_dir / "new.tmp"
+    stale.write_bytes(b"x")
+    os.utime(stale, (100, 100))
+    fresh.write_bytes(b"x")
+    monkeypatch.setenv("MJX_WALK_JAX_CACHE_MAX_MB", "2.5")
+    monkeypatch.setenv("MJX_WALK_EXEC_CACHE_MAX_MB", "1.5")
+    monkeypatch.setattr(jax.config, "update", lambda *a: None)  # keep this session's JAX cache
+    old = aot._DIR
+    try:
+        runtime.enable_compilation_cache(str(tmp_path))
+    finally:
+        aot._DIR = old  # not set_dir: that would trim the real store to this test's bound
+    assert sorted(f for f in os.listdir(jax_dir) if f.endswith("-cache")) == ["jit_f-2-cache", "jit_f-3-cache"]
+    assert sorted(os.listdir(exec_dir)) == ["3.exe", "new.tmp"]

@@ -27,7 +27,8 @@ def versions() -> dict:
 
 
 def git_revision() -> dict:
-    """The source tree's git revision and whether tracked files differ from it."""
+    """The source tree's git revision and whether tracked files differ from it (read only:
+    ``--no-optional-locks``, so that no ``.git/index.lock`` is made in the package's tree)."""
     here = Path(__file__).resolve().parent
     info: dict = {"revision": None, "dirty": None}
     try:
@@ -35,7 +36,7 @@ def git_revision() -> dict:
                              timeout=10)
         if rev.returncode == 0:
             info["revision"] = rev.stdout.strip()
-            st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+            st = subprocess.run(["git", "--no-optional-locks", "status", "--porcelain", "--untracked-files=no"], cwd=here,
                                 capture_output=True, text=True, timeout=10)
             if st.returncode == 0:
                 info["dirty"] = bool(st.stdout.strip())

@@ -75,15 +75,16 @@ def cmd_sweep(a) -> int:
     except sweep.SweepError as e:
         print(f"mjx-walk sweep: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # a full disk, a folder made read-only mid-sweep: finished chunks stay whole
+        kept, cmd = _resume_hint(a)
+        print(f"mjx-walk sweep: cannot write into {a.out}: {e.strerror or e} "
+              f"({e.filename or 'a chunk or the manifest'}); {kept} finished chunk(s) kept; once "
+              f"it can be written, resume: {cmd}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        import shlex
-
-        kept = len(list((Path(a.out) / "chunks").glob("chunk-*.parquet")))
-        cmd = ["mjx-walk", "sweep", a.spec, "--out", a.out, "--resume"]
-        if a.batch is not None:
-            cmd += ["--batch", str(a.batch)]
+        kept, cmd = _resume_hint(a)
         print(f"\nmjx-walk sweep: interrupted; the chunk being run was discarded, {kept} finished "
-              f"chunk(s) kept in {a.out}; to resume: {shlex.join(cmd)}", file=sys.stderr)
+              f"chunk(s) kept in {a.out}; to resume: {cmd}", file=sys.stderr)
         return 130
     t = res.manifest["chunk_timings"]
     rate = sum(v["walkers"] for v in t.values()) * res.manifest["ticks"] / max(
@@ -94,6 +95,17 @@ def cmd_sweep(a) -> int:
           f"{res.wall_s:.1f} s; {rate:,.0f} walker-steps/s", file=sys.stderr)
     print(f"rows: {res.out / 'chunks'}  manifest: {res.out / 'manifest.json'}")
     return 0
+
+
+def _resume_hint(a) -> tuple[int, str]:
+    """Finished chunk files in ``a.out`` and the command that resumes the sweep."""
+    import shlex
+
+    kept = len(list((Path(a.out) / "chunks").glob("chunk-*.parquet")))
+    cmd = ["mjx-walk", "sweep", a.spec, "--out", a.out, "--resume"]
+    if a.batch is not None:
+        cmd += ["--batch", str(a.batch)]
+    return kept, shlex.join(cmd)
 
 
 def cmd_report(a) -> int:

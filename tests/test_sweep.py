@@ -432,3 +432,33 @@ def test_view_reproduces_the_stored_rows_exactly(swept, eng, tmp_path, monkeypat
     for (w, _, _, row) in got:
         assert view_cli.compare_row(by_id[w], row) == [], w
         assert len(row) > 20 and row["distance"] == by_id[w]["distance"]
+
+
+def test_a_full_disk_mid_sweep_keeps_the_finished_chunks(eng, tmp_path, capsys, monkeypatch):
+    """ENOSPC while chunk 1 is written: one line (exit 1, no traceback) naming the error and the
+    resume command; chunk 0 intact, no partial or temp file; the resume completes the sweep."""
+    import errno
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(TINY + 'replicas = 6\n[[axis]]\nname = "scenario.init_speed"\nvalues = [0.3, 0.5]\n')
+    out = tmp_path / "out"
+    monkeypatch.setattr(engine_mod, "Engine", lambda cfg: eng)
+    real = pq.write_table
+
+    def full_disk(table, where, **kw):
+        if table.column("chunk")[0].as_py() == 1:
+            where.write(b"PAR1 half a file")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(table, where, **kw)
+
+    monkeypatch.setattr(pq, "write_table", full_disk)
+    assert cli.main(["sweep", str(spec), "--out", str(out), "--batch", str(B)]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert f"cannot write into {out}: No space left on device" in err
+    assert f"1 finished chunk(s) kept; once it can be written, resume: mjx-walk sweep {spec}" in err
+    assert sorted(p.name for p in (out / "chunks").iterdir()) == ["chunk-00000.parquet"]
+    assert ds.dataset(str(out / "chunks")).to_table().column("walker").to_pylist() == list(range(B))
+    monkeypatch.setattr(pq, "write_table", real)
+    res = sweep.run_sweep(sweep.load_spec(spec), out, resume=True, engine=eng)
+    assert res.skipped == [0] and res.ran == [1, 2]

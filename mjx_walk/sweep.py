@@ -629,7 +629,7 @@ def _ids_text(ids: list[int]) -> str:
     return f"{ids[0]}" if len(ids) == 1 else f"{min(ids)}-{max(ids)} ({len(ids)})"
 
 
-def read_rows(out_dir: str | os.PathLike, skipped: list | None = None):
+def read_rows(out_dir: str | os.PathLike, skipped: list | None = None, chunks_dir: str = "chunks"):
     """All finished rows of a sweep directory as one Arrow table (sorted by walker).
 
     A chunk file that cannot be read (truncated, not Parquet), holds other columns than the first
@@ -639,7 +639,7 @@ def read_rows(out_dir: str | os.PathLike, skipped: list | None = None):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    d = Path(out_dir) / "chunks"
+    d = Path(out_dir) / chunks_dir
     files = _chunk_files(d) if d.is_dir() else []
     if not files:
         raise SweepError(f"{out_dir}: no finished chunks under {d}")

@@ -105,22 +105,18 @@ def load_sweep(path: str) -> tuple[dict, list[dict]]:
     if not isinstance(manifest, dict) or not isinstance(manifest.get("base_config"), dict):
         raise ViewError(f"{man_path}: missing 'base_config' (the sweep's base config as a table)")
     sub = manifest.get("chunks_dir")
-    chunks = os.path.join(path, sub if isinstance(sub, str) else "chunks")  # "chunks" is a count
-    files = []
-    for dirpath, _, names in os.walk(chunks):
-        files += [os.path.join(dirpath, n) for n in names if n.endswith(".parquet")]
-    if not files:
-        raise ViewError(f"{path}: no Parquet rows under {chunks}/ (has the sweep written any yet?)")
-    import pyarrow.parquet as pq
+    sub = sub if isinstance(sub, str) else "chunks"  # (the key "chunks" is a count)
+    from mjx_walk import sweep
 
-    rows: list[dict] = []
-    for fn in sorted(files):
-        try:
-            rows += pq.read_table(fn).to_pylist()
-        except Exception as e:  # a chunk still being written, or a broken file
-            print(f"mjx-walk view: skipping unreadable {fn}: {e}", file=sys.stderr)
+    skipped: list = []
+    try:  # report's reader: a truncated, foreign or duplicate chunk is named and left out
+        rows = sweep.read_rows(path, skipped, chunks_dir=sub).to_pylist()
+    except sweep.SweepError as e:  # (names every file and why, on its one line)
+        raise ViewError(str(e)) from None
+    for fn, why in skipped:
+        print(f"mjx-walk view: skipped {fn}: {why}", file=sys.stderr)
     if not rows:
-        raise ViewError(f"{path}: the Parquet files under {chunks}/ hold no rows")
+        raise ViewError(f"{path}: the Parquet files under {os.path.join(path, sub)}/ hold no rows")
     if "walker" not in rows[0]:
         raise ViewError(f"{path}: rows have no 'walker' column")
     return manifest, rows

@@ -80,6 +80,8 @@ CASES = [
     Case("report-top-minus-1", ["report", "{sw}", "--top", "-1"], "--top"),
     Case("view-best-minus-1", VIEW + ["--best", "-1"], "--best", hang=True),
     Case("view-best-0", VIEW + ["--best", "0"], "--best"),
+    Case("view-chunks-all-garbage", VIEW + ["--walker", "0"], "no readable chunks",
+         {"sw/chunks/chunk-00000.parquet": b"garbage", "sw/chunks/chunk-00001.parquet": b"PAR1"}),
     Case("view-limit-minus-1", VIEW + ["--where", "walker >= 0", "--limit", "-1"], "--limit", hang=True),
     Case("view-duration-nan", VIEW + ["--walker", "0", "--duration", "nan"], "--duration"),
     Case("view-record-hz-nan", VIEW + ["--walker", "0", "--record-hz", "nan"], "--record-hz"),

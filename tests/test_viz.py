@@ -305,6 +305,22 @@ def test_sweep_manifest_and_row_config(tmp_path, run):
     assert abs(np.hypot(c.scenario.push.force_x, c.scenario.push.force_y) - 50.0) < 1e-6
 
 
+def test_view_names_and_skips_a_truncated_or_duplicate_chunk(tmp_path, run, capsys):
+    import shutil
+
+    from mjx_walk.view_cli import load_sweep
+
+    _write_sweep(tmp_path, _rows(), run[0])
+    c = tmp_path / "chunks"
+    shutil.copy(c / "chunk-00000.parquet", c / "copy.parquet")  # a stray duplicate
+    (c / "chunk-00002.parquet").write_bytes((c / "chunk-00001.parquet").read_bytes()[:40])
+    _, rows = load_sweep(str(tmp_path))
+    assert [r["walker"] for r in rows] == [0, 1, 2, 3]  # each once, the finished rows all there
+    err = capsys.readouterr().err
+    assert f"skipped {c / 'chunk-00002.parquet'}: unreadable" in err
+    assert f"skipped {c / 'copy.parquet'}: duplicate: walkers 0-1 (2) already read from chunk-00000.parquet" in err
+
+
 def test_view_needs_a_sink_without_display(monkeypatch, capsys):
     from mjx_walk import cli
 

@@ -15,7 +15,7 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value, e.g. --set controller.k1=40 (repeatable)")
     p.add_argument("--duration", type=inputs.finite(0.0, 600.0), default=3.0,
-                   help="simulated seconds (default 3; the MuJoCo C side runs ~100 ticks/s on a 2-core CPU)")
+                   help="simulated seconds (default 3; the MuJoCo C side runs 60-120 ticks/s on a 2-core CPU)")
     p.add_argument("--seed", type=inputs.count(0, 2**32 - 1), help="the walker's seed (default: scenario.seed)")
     p.add_argument("--out", help="write DIR/check.json (per signal and window: max, RMS, tolerance, result)")
     p.set_defaults(func=cmd_check)

@@ -303,13 +303,15 @@ class Engine:
         d = ws.data.replace(ctrl=ctrl, xfrc_applied=xfrc)
         for _ in range(self.substeps):
             d = mjx.step(self.mx, d)
-        # Divergence: a state that went non-finite (or past any physical speed) is not kept; the
-        # walker stays frozen at its last good state from then on, and its metrics are withheld.
+        # Divergence: a physics state that went non-finite (or past any physical speed) is not
+        # kept; the walker's data stay frozen at its last good state from then on, its torques are
+        # zero and its metrics withheld. (Its controller memory is not frozen: the same select on
+        # the controller state made XLA:CPU set a push's end cause without its end flag again, the
+        # miscompile control/phases.py works around; tests/test_metrics.py caught it.)
         good = (jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
                 & (jnp.max(jnp.abs(d.qvel)) < DIVERGE_QVEL))
         frozen = ws.acc.diverged | ~good
         d = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), d, ws.data)
-        cst = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), cst, ws.ctrl)
         fallen = self.fallen(s)
         power = jnp.sum(jnp.maximum(ctrl * s.qd, 0.0))
         lead = cst.stance

@@ -250,14 +250,31 @@ def check_axis_name(name: Any, where: str) -> str:
 
 def apply_values(cfg: Config, assignments: dict) -> Config:
     """``cfg`` with dotted-name values set (derived names included); re-validated."""
-    derived = {}
+    cfg0 = cfg
+    derived, plain = {}, {}
     for name, value in assignments.items():
         if name == "scenario.target_speed":
-            cfg = configio.replace_path(cfg, "scenario.speed_profile", [[0.0, value]])
+            plain["scenario.speed_profile"] = [[0.0, value]]
         elif name in ("scenario.push.magnitude", "scenario.push.angle"):
             derived[name] = value
         else:
+            plain[name] = value
+    try:
+        for name, value in plain.items():
             cfg = configio.replace_path(cfg, name, value)
+    except configio.ConfigError:
+        if len(plain) < 2:
+            raise
+        # One at a time, a value may be refused that the set as a whole allows (f_liftoff 40 N
+        # before f_contact 50 N): set them all, then validate once.
+        data = configio.to_dict(cfg0)
+        for name, value in plain.items():
+            node = data
+            *parents, leaf = name.split(".")
+            for part in parents:
+                node = node[part]
+            node[leaf] = value
+        cfg = configio.from_dict(type(cfg0), data)
     if derived:
         fx, fy = cfg.scenario.push.force_x, cfg.scenario.push.force_y
         mag = derived.get("scenario.push.magnitude", math.hypot(fx, fy))
@@ -338,6 +355,11 @@ def _int_key(d: dict, key: str, where: str, lo: int) -> int | None:
     if not isinstance(v, int) or isinstance(v, bool) or v < lo:
         raise SpecError(f"{where}{key} must be an integer >= {lo}, got {v!r}")
     return v
+
+
+def _hashable(v):
+    """A sweep value as a dictionary key (lists, e.g. speed profiles, as tuples)."""
+    return tuple(_hashable(x) for x in v) if isinstance(v, (list, tuple)) else v
 
 
 def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str | None = None) -> Spec:
@@ -433,6 +455,10 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
                         f"scenario.seed")
     rng = np.random.default_rng(seed)
     axes: list[Axis] = []
+    # A value refused alone against the base may be valid beside the other axes' values (f_liftoff
+    # 40 N with f_contact 50 N swept too): it is kept and judged in the grid below, where a point
+    # holding it that is still refused names its axis as before.
+    refused_alone: dict[tuple[str, object], str] = {}
     for name, where, kind, ax in heads:
         vals = _axis_values(where, kind, ax[kind], rng)
         canon = []
@@ -440,7 +466,11 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
             try:
                 c = apply_values(base, {name: v})
             except configio.ConfigError as e:
-                raise SpecError(f"{where}: value {v!r} refused: {e}") from None
+                if len(heads) == 1:
+                    raise SpecError(f"{where}: value {v!r} refused: {e}") from None
+                refused_alone[(name, _hashable(v))] = f"{where}: value {v!r} refused: {e}"
+                canon.append(v)
+                continue
             canon.append(canonical_value(c, name, v))
         axes.append(Axis(name=name, kind=kind, args=ax[kind], values=tuple(canon)))
     names = [a.name for a in axes]
@@ -459,6 +489,9 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
         try:
             point_cfgs.append(apply_values(base, dict(zip(names, pt))))
         except configio.ConfigError as e:
+            alone = [refused_alone[(n, _hashable(v))] for n, v in zip(names, pt) if (n, _hashable(v)) in refused_alone]
+            if alone:
+                raise SpecError(alone[0]) from None
             combo = ", ".join(f"{n}={v!r}" for n, v in zip(names, pt))
             raise SpecError(f"axes {names}: the combination {combo} is refused: {e}") from None
     return Spec(path=path, text=text, base_path=base_path, settings=settings, base=base, axes=axes,

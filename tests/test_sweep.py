@@ -138,6 +138,19 @@ def test_bad_axes_are_refused_naming_the_axis(axis, needle):
     assert needle in str(e.value)
 
 
+def test_a_value_valid_only_beside_another_axis_is_accepted():
+    """f_liftoff 40 N is refused alone (base f_contact 30 N: the hysteresis needs f_liftoff below
+    f_contact), but with f_contact swept over 50 and 60 N every point is valid; a point that stays
+    invalid is refused naming the value's axis."""
+    lift = '[[axis]]\nname = "controller.f_liftoff"\nvalues = [5.0, 40.0]\n'
+    spec = spec_of(lift + '[[axis]]\nname = "controller.f_contact"\nvalues = [50.0, 60.0]\n')
+    assert len(spec.points) == 4
+    assert sorted({c.controller.f_liftoff for c in spec.point_cfgs}) == [5.0, 40.0]
+    with pytest.raises(SpecError) as e:
+        spec_of(lift + '[[axis]]\nname = "controller.f_contact"\nvalues = [35.0, 60.0]\n')
+    assert "axis 'controller.f_liftoff': value 40.0 refused" in str(e.value)
+
+
 def test_cli_refuses_a_bad_spec_with_exit_2(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(TINY + '[[axis]]\nname = "robot.thigh_length"\nvalues = [0.3]\n')

@@ -83,8 +83,13 @@ def cmd_run(a) -> int:
         inputs.check_file_target(a.figure, "--figure", formats=inputs.FIGURE_FORMATS)
     with ui.stage("starting (importing JAX and MuJoCo)"):
         cfg = _load_config(a.config, sets)
-        out = inputs.claim_run_dir(a.out, force=a.force)  # before the simulation, not after
         from mjx_walk import configio, engine
+
+        try:
+            n_dev = engine.resolve_devices(a.devices)  # before the run folder is claimed
+        except engine.DeviceError as e:
+            raise UsageError(str(e)) from None
+        out = inputs.claim_run_dir(a.out, force=a.force)  # before the simulation, not after
 
         engine.enable_compilation_cache()
         import jax
@@ -102,7 +107,7 @@ def cmd_run(a) -> int:
             f"dt {cfg.sim.timestep * 1e3:g} ms, control {1 / cfg.sim.control_dt:g} Hz, "
             f"device {jax.devices()[0].platform}")
     with ui.stage("building the model"):
-        eng = engine.Engine(cfg)
+        eng = engine.Engine(cfg, devices=n_dev)
         params = eng.batch_params(cfg)
     bar = ui.rollout()
     interrupted = False
@@ -210,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--walkers", type=int, help="number of parallel walkers (scenario.walkers)")
     r.add_argument("--duration", type=float, help="simulated seconds (scenario.duration)")
     r.add_argument("--record", type=int, help="record the trajectory of the first N walkers")
+    r.add_argument("--devices", type=inputs.devices, default=None, metavar="N|all",
+                   help="shard the walkers over the first N local devices (default: one)")
     r.add_argument("--out", help="output directory (default runs/<timestamp>)")
     r.add_argument("--force", action="store_true",
                    help="replace the results of an earlier run in --out (refused otherwise)")

@@ -45,6 +45,29 @@ def batch_bucket(n: int) -> int:
     return 1 << max(0, int(n) - 1).bit_length()
 
 
+class DeviceError(ValueError):
+    """A device count the process cannot serve (``Engine(devices=N)``); one line, exit 2 at the CLI."""
+
+
+def resolve_devices(devices: int | str | None) -> int:
+    """The number of local devices a walker batch is sharded over: ``None``/1 one (today's path),
+    ``"all"`` every local device, N the first N; more than ``jax.local_device_count()`` is refused."""
+    if devices is None:
+        return 1
+    have = jax.local_device_count()
+    if devices == "all":
+        return have
+    n = int(devices)
+    if n < 1:
+        raise DeviceError(f"--devices must be >= 1 or 'all', got {devices!r}")
+    if n > have:
+        kind = jax.default_backend()
+        raise DeviceError(f"--devices {n}: this process sees {have} local {kind} device(s)"
+                          + (" (on a CPU: XLA_FLAGS=--xla_force_host_platform_device_count=N, set before JAX starts)"
+                             if kind == "cpu" else ""))
+    return n
+
+
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during :meth:`Engine.run`; ``result`` holds the walkers' metrics up to then."""
 
@@ -174,8 +197,18 @@ def staggered_stance(stance, toe_pitch, r, ankle_height, toe_to_ankle, iters: in
 class Engine:
     """The robot in MJX plus the controller, ready to roll out batches of walkers."""
 
-    def __init__(self, cfg: Config):
+    def __init__(self, cfg: Config, devices: int | str | None = None):
         self.cfg = cfg
+        # Walker axis sharded over the first N local devices (devices > 1); 1 is the
+        # single-device path, unchanged (same programs, same cache keys).
+        self.devices = resolve_devices(devices)
+        self.mesh = None
+        if self.devices > 1:
+            from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+            self.mesh = Mesh(np.array(jax.local_devices()[:self.devices]), ("walkers",))
+            self._shard = NamedSharding(self.mesh, P("walkers"))  # batched leaves: axis 0 split
+            self._repl = NamedSharding(self.mesh, P())  # unbatched ones (trip counts, frames)
         xla_cpu.use_cpu_cholesky(cfg.sim.cpu_cholesky)  # before anything compiles (CPU only)
         self.mj_model = robot.build_model(cfg.robot, cfg.sim.physics())
         self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
@@ -343,6 +376,14 @@ class Engine:
             foot_force=s.foot_force, cop=s.cop, torso_com=s.torso_com, out=out)
 
     # ----------------------------------------------------------------- batches
+    def shard(self, tree):
+        """A batched pytree placed with its walker axis split over the mesh (one device: as is)."""
+        return tree if self.mesh is None else jax.device_put(tree, self._shard)
+
+    def replicate(self, tree):
+        """An unbatched pytree placed on every device of the mesh (one device: as is)."""
+        return tree if self.mesh is None else jax.device_put(tree, self._repl)
+
     def init(self, params: WalkerParams) -> WalkerState:
         """Initial states of a batch of walkers."""
         if "init" not in self._segment_cache:
@@ -352,7 +393,8 @@ class Engine:
                 with jax.default_matmul_precision(prec):  # sim.matmul_precision: see SimConfig
                     return jax.vmap(self._init_one)(params)
 
-            self._segment_cache["init"] = jax.jit(init_b)
+            self._segment_cache["init"] = (jax.jit(init_b) if self.mesh is None else
+                                           jax.jit(init_b, in_shardings=(self._shard,), out_shardings=self._shard))
         n = int(jax.tree.leaves(params)[0].shape[0])
         ckey = ("init", n)
         if ckey not in self._compiled:
@@ -409,14 +451,22 @@ class Engine:
                 ws, buf, _ = jax.lax.fori_loop(0, n_chunks, chunk, (ws, buf0, jnp.int32(0)))
             return ws, buf
 
-        fn = jax.jit(segment, donate_argnums=(1,))
+        if self.mesh is None:
+            fn = jax.jit(segment, donate_argnums=(1,))
+        else:  # walkers split over the mesh; the recorded frames (few walkers) gathered on every device
+            sh, rp = self._shard, self._repl
+            fn = jax.jit(segment, donate_argnums=(1,), in_shardings=(sh, sh, rp, rp, rp),
+                         out_shardings=(sh, rp))
         self._segment_cache[key] = fn
         return fn
 
     def _static_key(self, program: str, walkers: int, record: int) -> dict:
         """What a stored program depends on besides code, versions and device (mjx_walk.aot)."""
-        return {"model": self._static[0], "robot": self._static[1], "sim": self._static[2],
-                "program": program, "walkers": walkers, "recorded walkers": record}
+        key = {"model": self._static[0], "robot": self._static[1], "sim": self._static[2],
+               "program": program, "walkers": walkers, "recorded walkers": record}
+        if self.mesh is not None:  # only when sharded: one device keeps today's key
+            key["devices"] = self.devices
+        return key
 
     def prepare(self, params: WalkerParams, record: int = 0, stage=None) -> WalkerState:
         """Initial states, with the init and segment programs compiled or loaded (``stage``: UI hook)."""
@@ -434,7 +484,7 @@ class Engine:
             ws = self.init(params)
             if todo:
                 fn = self.segment_fn(self.segment_ticks, record)
-                args = (params, ws, jnp.int32(0), jnp.int32(0), jnp.int32(1))
+                args = (params, ws, *self.replicate((jnp.int32(0), jnp.int32(0), jnp.int32(1))))
                 self._compiled[ckey], self.exec_cache["segment"] = aot.compile_cached(
                     fn, args, self._static_key("segment", n, record))
                 self.compile_count += 1
@@ -457,6 +507,7 @@ class Engine:
         if record > n_walkers:
             raise ValueError(f"record={record} exceeds the batch of {n_walkers} walkers")
         n_pad = batch_bucket(n_walkers) if pad else n_walkers
+        n_pad = -(-n_pad // self.devices) * self.devices  # sharded: a whole number per device, pad or not
         if n_pad > n_walkers:
             params = jax.tree.map(
                 lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (n_pad - n_walkers,) + x.shape[1:])]),
@@ -465,11 +516,12 @@ class Engine:
         n_ticks = max(1, int(round(duration / self.ctrl_dt)))
         decim = max(1, int(round(1.0 / (record_hz * self.ctrl_dt)))) if record else 1
         t0 = time.perf_counter()
+        params = self.shard(params)
         ws = self.prepare(params, rec, stage)
         compiled = self._compiled[(self.segment_ticks, rec, n_pad)]
         compile_s = time.perf_counter() - t0
         n_seg = math.ceil(n_ticks / self.segment_ticks)
-        dc, n_end = jnp.int32(decim), jnp.int32(n_ticks)
+        dc, n_end = self.replicate((jnp.int32(decim), jnp.int32(n_ticks)))
         out_frames = []
         done = 0
         if progress is not None:
@@ -478,7 +530,7 @@ class Engine:
             for _ in range(n_seg):
                 c0, done = done, min(done + self.segment_ticks, n_ticks)
                 chunks = -(-(done - c0) // CHUNK_TICKS)
-                ws, fr = compiled(params, ws, jnp.int32(chunks), n_end, dc)
+                ws, fr = compiled(params, ws, self.replicate(jnp.int32(chunks)), n_end, dc)
                 if record:  # frames at tick counts in (c0, min(c0 + ran, n_ticks)], multiples of decim
                     k = done // decim - c0 // decim
                     out_frames.append(jax.tree.map(lambda x: np.asarray(x[:k, :record]), fr))

@@ -49,6 +49,23 @@ def count(lo: int = 1, hi: int | None = None):
     return parse
 
 
+def devices(text: str) -> int | str:
+    """An argparse type for ``--devices``: ``all`` or an integer >= 1 (checked against the
+    devices JAX sees when the engine is built: ``engine.resolve_devices``)."""
+    if text.strip().lower() == "all":
+        return "all"
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1 or 'all', got {text!r}")
+    return v
+
+
+devices.__name__ = "devices"
+
+
 def finite(lo: float | None = None, hi: float | None = None, lo_open: bool = True):
     """An argparse type: a finite float in (lo, hi] (``lo_open``) or [lo, hi]."""
 

@@ -873,8 +873,13 @@ def _check_dir(out: Path, spec: Spec, digest: str, batch: int | None) -> tuple[d
 
 def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
               resume: bool = False, engine=None, progress=None,
-              on_chunk: Callable[[int], None] | None = None) -> SweepResult:
+              on_chunk: Callable[[int], None] | None = None, devices=None) -> SweepResult:
     """Run (or resume) ``spec`` into ``out_dir``; finished chunks are skipped.
+
+    ``devices``: shard each chunk's walkers over the first N local devices (``"all"``: every
+    one; ``None``/1: one device, the default path); refused (``engine.DeviceError``) before any
+    chunk runs when the process sees fewer. A chunk is padded to a multiple of N by the engine
+    and the padding dropped, so the rows and chunk files are those of a one-device sweep.
 
     ``progress``: a :class:`mjx_walk.progress.Reporter` (or a stream to draw one on; ``None``:
     silent) for the compile stage and the walkers' bar.
@@ -883,6 +888,14 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
     ``engine``: an :class:`~mjx_walk.engine.Engine` for the spec's robot/sim (built if None).
     """
     t_start = time.perf_counter()
+    if engine is None:
+        from mjx_walk.engine import resolve_devices
+
+        n_dev = resolve_devices(devices)  # refused before the directory is touched
+    else:
+        n_dev = getattr(engine, "devices", 1)
+        if devices is not None and resolve_devices(devices) != n_dev:
+            raise SweepError(f"the given engine shards over {n_dev} device(s), not {devices}")
     out = Path(out_dir)
     mpath = out / "manifest.json"
     digest = spec.digest()
@@ -915,7 +928,8 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
 
         git = git_revision()
         session = {"started": _now(), "pid": os.getpid(), "git": git, "resume": old is not None,
-                   "chunks_todo": len(todo), "device": [str(d) for d in jax.devices()]}
+                   "chunks_todo": len(todo), "device": [str(d) for d in jax.devices()],
+                   "sharded_over": n_dev}
         if old is not None:
             man = old
             if todo and old.get("git", {}).get("revision") != git.get("revision"):
@@ -940,7 +954,7 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
                 from mjx_walk.engine import Engine
 
                 with rep.stage("building the model"):
-                    eng = Engine(spec.base)
+                    eng = Engine(spec.base) if n_dev == 1 else Engine(spec.base, devices=n_dev)
             elif (eng.cfg.robot != spec.base.robot) or (eng.cfg.sim != spec.base.sim):
                 raise SweepError("the given engine was built for another robot/sim config")
             compile0, loaded0 = eng.compile_count, eng.loaded_count

@@ -22,6 +22,9 @@ def register(sub) -> None:
     s.add_argument("--batch", type=inputs.count(1), metavar="B",
                    help="walkers per chunk (default: the spec's batch, else 256; capped at the "
                         "walker count)")
+    s.add_argument("--devices", type=inputs.devices, default=None, metavar="N|all",
+                   help="shard each chunk's walkers over the first N local devices (default: "
+                        "one; a chunk is padded to a multiple of N)")
     s.add_argument("--resume", action="store_true",
                    help="continue the sweep already in DIR (refused if DIR holds none)")
     s.add_argument("--dry-run", action="store_true",
@@ -71,7 +74,11 @@ def cmd_sweep(a) -> int:
         from mjx_walk.progress import Reporter
 
         res = sweep.run_sweep(spec, a.out, batch=a.batch, resume=a.resume,
-                              progress=Reporter(quiet=getattr(a, "quiet", False)))
+                              progress=Reporter(quiet=getattr(a, "quiet", False)),
+                              devices=a.devices)
+    except engine.DeviceError as e:  # before the sweep claims anything but its folder
+        print(f"mjx-walk sweep: {e}", file=sys.stderr)
+        return 2
     except sweep.SweepError as e:
         print(f"mjx-walk sweep: {e}", file=sys.stderr)
         return 2
@@ -105,6 +112,8 @@ def _resume_hint(a) -> tuple[int, str]:
     cmd = ["mjx-walk", "sweep", a.spec, "--out", a.out, "--resume"]
     if a.batch is not None:
         cmd += ["--batch", str(a.batch)]
+    if getattr(a, "devices", None) is not None:
+        cmd += ["--devices", str(a.devices)]
     return kept, shlex.join(cmd)
 
 

@@ -20,6 +20,8 @@ import time
 
 import numpy as np
 
+from mjx_walk import inputs
+
 
 def _versions() -> dict:
     import jax
@@ -152,19 +154,22 @@ def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=N
     return {"rate": rate, "compile_s": compile_s, "first_call_s": first_call_s, "times": times, **info}
 
 
-def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None) -> dict:
-    """Whole-walker rate (controller + physics), through the engine's jitted segment."""
+def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None, devices=None) -> dict:
+    """Whole-walker rate (controller + physics), through the engine's jitted segment.
+
+    ``devices`` > 1: the batch's walker axis is sharded over that many local devices (the batch
+    must be a multiple of it; ``cmd_bench`` checks), as ``Engine(devices=N)`` runs it."""
     import jax
 
     from mjx_walk import engine as engine_mod
 
-    eng = engine_mod.Engine(cfg)
-    params = eng.batch_params(cfg, walkers)
+    eng = engine_mod.Engine(cfg, devices=devices)
+    params = eng.shard(eng.batch_params(cfg, walkers))
     ws = eng.init(params)
     chunks = max(1, steps // engine_mod.CHUNK_TICKS)
     steps = chunks * engine_mod.CHUNK_TICKS  # ticks per timed call: whole chunks of the engine's loop
     fn = eng.segment_fn(steps, 0)
-    args = (jax.numpy.int32(chunks), jax.numpy.int32(2**30), jax.numpy.int32(1))  # every tick counted
+    args = eng.replicate((jax.numpy.int32(chunks), jax.numpy.int32(2**30), jax.numpy.int32(1)))  # every tick counted
     t0 = time.perf_counter()
     fn_c, info = _aot(fn, params, ws, *args, note=note, label=f"walker {walkers}")
     ws, _ = fn_c(params, ws, *args)
@@ -179,7 +184,7 @@ def bench_walker(cfg, walkers: int, steps: int, repeats: int, note=None) -> dict
         jax.block_until_ready(ws.tick)
         times.append(time.perf_counter() - t1)
     med = statistics.median(times)
-    return {"rate": walkers * steps * eng.substeps / med, "tick_rate": walkers * steps / med,
+    return {"rate": walkers * steps * eng.substeps / med, "tick_rate": walkers * steps / med, "devices": eng.devices,
             "compile_s": compile_s, "first_call_s": first_call_s, "times": times, "peak_bytes": peak,
             "fell": float(np.mean(np.asarray(ws.acc.fell))), **info}
 
@@ -252,7 +257,7 @@ def warm_start_seconds(config_path: str | None, sets: list[str], walkers: int,
 
 
 def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, physics_only=False,
-              cpu_peer=False, stock=True, warm=True) -> list[dict]:
+              cpu_peer=False, stock=True, warm=True, devices=None) -> list[dict]:
     """All measurements for each batch size; one row per batch size."""
     from mjx_walk import robot
 
@@ -268,7 +273,7 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
     for n in walkers_list:
         row = {"walkers": n, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
                "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations,
-               "matmul_precision": cfg.sim.matmul_precision}
+               "matmul_precision": cfg.sim.matmul_precision, "devices": devices or 1}
         prec = cfg.sim.matmul_precision
         ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll, note,
                            prec, cfg.sim.cpu_cholesky)
@@ -277,7 +282,7 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
                    physics_program_bytes_per_walker=(ph["program_bytes"] / n) if ph["program_bytes"] else None)
         note(f"{n} walkers: physics {ph['rate'] / 1e6:.3f} M steps/s (compile {ph['compile_s']:.1f} s)")
         if not physics_only:
-            wk = bench_walker(cfg, n, steps, repeats, note)
+            wk = bench_walker(cfg, n, steps, repeats, note, devices=devices)
             row.update(walker_rate=wk["rate"], walker_compile_s=wk["compile_s"],
                        walker_xla_compile_s=wk["xla_compile_s"],
                        program_bytes_per_walker=(wk["program_bytes"] / n) if wk["program_bytes"] else None,
@@ -414,10 +419,22 @@ def cmd_bench(a) -> int:
             except inputs.InputError as e:
                 raise cli.UsageError(str(e)) from None
     cfg = cli._load_config(a.config, a.set)
+    devices = None
+    if a.devices is not None:  # the whole walker only: physics-only and the stock model stay on one device
+        from mjx_walk import engine as engine_mod
+
+        try:
+            devices = engine_mod.resolve_devices(a.devices)
+        except engine_mod.DeviceError as e:
+            raise cli.UsageError(str(e)) from None
+        bad = [n for n in walkers if n % devices]
+        if bad:
+            raise cli.UsageError(f"--walkers: with --devices {devices} each batch size must be a "
+                                 f"multiple of {devices}, got {bad[0]}")
     # No persistent cache in this process: "JIT s (cold)" must not read an earlier run's entries
     # (an H200 row once showed 10.8 s for a 43 s compile). The warm-start processes use the cache.
     rows = run_bench(cfg, a.config, a.set, walkers, a.steps, a.repeats, physics_only=a.physics_only,
-                     cpu_peer=a.cpu_peer, stock=not a.no_stock, warm=not a.no_warm)
+                     cpu_peer=a.cpu_peer, stock=not a.no_stock, warm=not a.no_warm, devices=devices)
     print(f"device: {_device()}  versions: {_versions()}")
     print(format_rows(rows))
     if all(k in rows[0] for k in ("first_process_first_step_s", "warm_first_step_jax_cache_s",
@@ -456,6 +473,9 @@ def register(sub) -> None:
     b.add_argument("--steps", type=int, default=200, help="control ticks per timed call")
     b.add_argument("--repeats", type=int, default=5, help="timed calls (median reported)")
     b.add_argument("--physics-only", action="store_true", help="skip the whole-walker measurement")
+    b.add_argument("--devices", type=inputs.devices, default=None, metavar="N|all",
+                   help="shard the whole walker's batch over the first N local devices (physics "
+                        "alone, the stock model and the warm-start processes stay on one)")
     b.add_argument("--cpu-peer", action="store_true", help="also step the model with mujoco.batch on all CPU cores")
     b.add_argument("--no-stock", action="store_true", help="skip the stock MJX humanoid reference")
     b.add_argument("--no-warm", action="store_true", help="skip the warm-cache first-step timing")

@@ -138,3 +138,16 @@ def test_sweep_with_devices_4_writes_the_rows_of_one_device(runs, tmp_path):
     errs = [ln for ln in bad.stderr.splitlines() if ln.startswith("mjx-walk sweep: --devices")]
     assert bad.returncode == 2 and len(errs) == 1 and bad.stderr.strip().endswith(errs[0])
     assert f"sees {N_DEV} local cpu device" in errs[0] and not (tmp_path / "five" / "chunks").exists()
+
+
+def test_bench_refuses_a_device_count_it_cannot_serve():
+    def bench(*args):
+        return subprocess.run([sys.executable, "-m", "mjx_walk", "bench", "--no-warm", "--no-stock", *args],
+                              capture_output=True, text=True, timeout=300, env=_env(), cwd=ROOT)
+
+    p = bench("--devices", str(N_DEV + 1), "--walkers", "4")
+    assert p.returncode == 2 and f"sees {N_DEV} local cpu device" in p.stderr.strip().splitlines()[-1]
+    p = bench("--devices", "3", "--walkers", "4,6")
+    assert p.returncode == 2 and "must be a multiple of 3, got 4" in p.stderr.strip().splitlines()[-1]
+    p = bench("--devices", "none")
+    assert p.returncode == 2 and "expected an integer >= 1 or 'all'" in p.stderr

@@ -33,7 +33,7 @@ def _load_config(path, sets):
 def format_table(rows: list[dict], cols: list[str]) -> str:
     """Plain-text table of selected columns."""
     def fmt(v):
-        if v is None:
+        if v is None or (isinstance(v, float) and v != v):  # not computed or withheld (JSON null)
             return "-"
         if isinstance(v, bool):
             return "yes" if v else "no"

@@ -159,3 +159,11 @@ def test_xla_gpu_defaults_respect_the_users_flags(monkeypatch):
     assert cli.xla_gpu_defaults() == "--xla_gpu_autotune_level=4"
     monkeypatch.delenv("XLA_FLAGS")
     assert cli.xla_gpu_defaults() == "--xla_gpu_autotune_level=0"
+
+
+def test_summary_table_shows_withheld_metrics_as_a_dash():
+    """A diverged walker's withheld metrics (NaN in the rows, null in metrics.json) print as '-'."""
+    text = cli.format_table([{"walker": 0, "distance": float("nan"), "t_fall": None}, {"walker": 1, "distance": 1.25}],
+                            ["walker", "distance", "t_fall"])
+    assert "nan" not in text and text.splitlines()[2].split() == ["0", "-", "-"]
+    assert "1.250" in text

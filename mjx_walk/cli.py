@@ -107,7 +107,7 @@ def cmd_run(a) -> int:
             f"dt {cfg.sim.timestep * 1e3:g} ms, control {1 / cfg.sim.control_dt:g} Hz, "
             f"device {jax.devices()[0].platform}")
     with ui.stage("building the model"):
-        eng = engine.Engine(cfg, devices=n_dev) if n_dev > 1 else engine.Engine(cfg)
+        eng = engine.Engine(cfg, devices=n_dev)
         params = eng.batch_params(cfg)
     bar = ui.rollout()
     interrupted = False

@@ -954,7 +954,7 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
                 from mjx_walk.engine import Engine
 
                 with rep.stage("building the model"):
-                    eng = Engine(spec.base) if n_dev == 1 else Engine(spec.base, devices=n_dev)
+                    eng = Engine(spec.base, devices=n_dev)
             elif (eng.cfg.robot != spec.base.robot) or (eng.cfg.sim != spec.base.sim):
                 raise SweepError("the given engine was built for another robot/sim config")
             compile0, loaded0 = eng.compile_count, eng.loaded_count

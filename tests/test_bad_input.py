@@ -266,7 +266,7 @@ class FakeEngine:
 
     runs: list = []
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, devices=None):
         self.cfg = cfg
         self.exec_cache = {"segment": "off"}
 

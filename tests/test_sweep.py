@@ -394,7 +394,7 @@ def test_ctrl_c_discards_the_chunk_being_written_and_says_how_to_resume(eng, tmp
     out = tmp_path / "out"
     chunks = out / "chunks"
     monkeypatch.setenv(sweep.COMMIT_DELAY_ENV, "0.5")
-    monkeypatch.setattr(engine_mod, "Engine", lambda cfg: eng)  # the CLI's engine: this one
+    monkeypatch.setattr(engine_mod, "Engine", lambda cfg, devices=None: eng)  # the CLI's engine: this one
     real_write = sweep.write_parquet_atomic
 
     def write(table, final):
@@ -455,7 +455,7 @@ def test_a_full_disk_mid_sweep_keeps_the_finished_chunks(eng, tmp_path, capsys, 
     spec = tmp_path / "tiny.toml"
     spec.write_text(TINY + 'replicas = 6\n[[axis]]\nname = "scenario.init_speed"\nvalues = [0.3, 0.5]\n')
     out = tmp_path / "out"
-    monkeypatch.setattr(engine_mod, "Engine", lambda cfg: eng)
+    monkeypatch.setattr(engine_mod, "Engine", lambda cfg, devices=None: eng)
     real = pq.write_table
 
     def full_disk(table, where, **kw):

@@ -231,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     # Subcommands that live in their own edge modules (each has register(subparsers)).
     import importlib
 
-    for name in ("sweep_cli", "view_cli", "bench", "ledger_cli", "check_cli"):
+    for name in ("sweep_cli", "tune_cli", "view_cli", "bench", "ledger_cli", "check_cli"):
         try:
             mod = importlib.import_module(f"mjx_walk.{name}")
         except ModuleNotFoundError as e:
@@ -279,7 +279,7 @@ def main(argv=None) -> int:
         return 0
     if a.cmd is None:
         parser.print_usage(sys.stderr)
-        print("mjx-walk: a subcommand is required (run, model, sweep, report, view, bench)", file=sys.stderr)
+        print("mjx-walk: a subcommand is required (run, model, sweep, report, tune, view, bench, ledger, check)", file=sys.stderr)
         return 2
     log = None
     if argv is None and not a.verbose:

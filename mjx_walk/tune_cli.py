@@ -1,0 +1,128 @@
+"""The ``mjx-walk tune`` subcommand (an edge module: files, progress, the objective plot)."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+from pathlib import Path
+
+from mjx_walk import inputs
+
+
+def register(sub) -> None:
+    """Add ``tune`` to the ``mjx-walk`` parser."""
+    t = sub.add_parser(
+        "tune", help="CMA-ES over chosen controller gains (a tune spec, e.g. sweeps/tune_*.toml)",
+        description="Search the gains a tune spec names with CMA-ES (evosax): every generation, "
+                    "the population times every case's seeds runs as one batch. Writes "
+                    "DIR/state.npz (resumable, bit for bit), DIR/history.csv (best/median/mean "
+                    "objective per generation), DIR/generations/gen-NNNNN.parquet (every walker's "
+                    "row), DIR/tuned.toml (the base config with the best gains) and "
+                    "DIR/objective.png. The objective ranks any fall below any walker that stays "
+                    "up (mjx_walk/tune.py, docs/tune.md).")
+    t.add_argument("spec", help="tune spec (TOML)")
+    t.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    t.add_argument("--resume", action="store_true", help="continue the tune already in DIR")
+    t.add_argument("--generations", type=inputs.count(1), metavar="G",
+                   help="stop after generation G in all (default: the spec's); a later --resume "
+                        "with a larger G continues the same search")
+    t.add_argument("--devices", type=inputs.devices, default=None, metavar="N|all",
+                   help="shard each generation's walkers over the first N local devices")
+    t.add_argument("--dry-run", action="store_true",
+                   help="check the spec, print the walkers per generation, run nothing")
+    t.set_defaults(func=cmd_tune)
+
+
+def plot_history(hist: list[dict], path: str | os.PathLike, title: str = "") -> None:
+    """Objective per generation (best, median, best so far) to a PNG (log scale)."""
+    import matplotlib
+    import matplotlib.ticker
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mjx_walk.tune import J_FALL
+
+    g = [h["generation"] for h in hist]
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    ax.plot(g, [h["median"] for h in hist], "-", color="0.6", label="median of the generation")
+    ax.plot(g, [h["best"] for h in hist], "o-", ms=3, label="best of the generation")
+    ax.plot(g, [h["best_so_far"] for h in hist], "k--", label="best so far")
+    ax.axhline(J_FALL, color="tab:red", lw=0.8, ls=":")
+    ax.text(g[0] if g else 0, J_FALL * 1.05, "above: a walker fell", color="tab:red", fontsize=8)
+    ax.set_yscale("log")
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+    ax.set_xlabel("generation")
+    ax.set_ylabel("objective (lower is better)")
+    ax.set_title(title or "mjx-walk tune")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _resume_cmd(a) -> str:
+    cmd = ["mjx-walk", "tune", a.spec, "--out", a.out, "--resume"]
+    if a.generations is not None:
+        cmd += ["--generations", str(a.generations)]
+    if a.devices is not None:
+        cmd += ["--devices", str(a.devices)]
+    return shlex.join(cmd)
+
+
+def cmd_tune(a) -> int:
+    """Run or resume a tune; exit 2 on a bad spec or a refused directory."""
+    import dataclasses
+
+    from mjx_walk import tune
+
+    try:
+        spec = tune.load_tune_spec(a.spec)
+    except tune.TuneSpecError as e:
+        print(f"mjx-walk tune: spec error: {e}", file=sys.stderr)
+        return 2
+    if a.generations is not None:
+        spec = dataclasses.replace(spec, generations=a.generations)
+    print(f"mjx-walk tune {spec.name}: {len(spec.gains)} gains, population {spec.population}, "
+          f"{spec.walkers_per_candidate} walkers per candidate ({len(spec.cases)} case(s)) = "
+          f"{spec.batch} walkers x {spec.duration:g} s a generation, {spec.generations} generations",
+          file=sys.stderr)
+    if a.dry_run:
+        print(spec.batch)
+        return 0
+    if not (a.resume and not os.path.isdir(a.out)):
+        try:
+            inputs.make_out_dir(a.out)
+        except inputs.InputError as e:
+            print(f"mjx-walk tune: {e}", file=sys.stderr)
+            return 2
+    from mjx_walk import engine
+    from mjx_walk.progress import Reporter
+
+    engine.enable_compilation_cache()
+    try:
+        res = tune.run_tune(spec, a.out, resume=a.resume, devices=a.devices,
+                            progress=Reporter(quiet=getattr(a, "quiet", False)))
+    except (tune.TuneError, engine.DeviceError) as e:
+        print(f"mjx-walk tune: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"mjx-walk tune: cannot write into {a.out}: {e.strerror or e}; the generations "
+              f"finished are kept; once it can be written, resume: {_resume_cmd(a)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"\nmjx-walk tune: interrupted; the generation being run was discarded, the ones "
+              f"finished are kept in {a.out}; to resume: {_resume_cmd(a)}", file=sys.stderr)
+        return 130
+    hist = tune.read_history(a.out)
+    if hist:
+        plot_history(hist, Path(a.out) / "objective.png", f"mjx-walk tune {spec.name}")
+    b = res.best
+    vals = "  ".join(f"{k}={v:.6g}" for k, v in b["values"].items())
+    print(f"mjx-walk tune: {len(res.generations_run)} generation(s) run in {res.wall_s:.1f} s; best "
+          f"objective {b['objective']:.6g} (generation {b['generation']}): {vals}", file=sys.stderr)
+    print(f"tuned config: {res.config_path}  history: {Path(a.out) / 'history.csv'}  "
+          f"plot: {Path(a.out) / 'objective.png'}")
+    return 0

@@ -1,0 +1,289 @@
+"""``mjx-walk tune``: spec refusals, the gain box, the staged objective's ranking, each generation's
+batch against configs built the sweep's way, an improving CPU-sized tune, and a killed-then-resumed
+tune that ends bit for bit where an uninterrupted one does."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from mjx_walk import cli, sweep, tune
+from mjx_walk import engine as engine_mod
+from mjx_walk.tune import TuneSpecError, parse_tune_spec
+
+engine_mod.enable_compilation_cache()
+
+# Built-in defaults (the conftest engine's robot/sim) with a kick start: population x seeds = 4
+# walkers, the conftest engine's batch bucket, so the tune reuses its compiled rollout.
+CPU = '''
+name = "cpu"
+[tune]
+seed = 1
+population = 4
+generations = 3
+sigma = 0.3
+[settings]
+"scenario.duration" = 2.0
+"scenario.steady_start" = 0.8
+"scenario.start" = "kick"
+"scenario.init_speed" = 0.69
+"scenario.init_noise" = 0.01
+"scenario.speed_profile" = [[0.0, 0.69]]
+[[gain]]
+name = "controller.k1"
+min = 10.0
+max = 800.0
+log = true
+init = 12.0
+[[gain]]
+name = "controller.f_init"
+min = 20.0
+max = 300.0
+init = 40.0
+[[case]]
+name = "v069"
+seeds = 1
+'''
+
+GAIN = '[[gain]]\nname = "controller.k1"\nmin = 10.0\nmax = 800.0\n'
+
+
+def spec(text: str = CPU):
+    return parse_tune_spec(text)
+
+
+# ------------------------------------------------------------------------------- refusals
+BAD = [
+    (GAIN + "bogus = 1\n", "unknown key 'bogus'"),
+    ('[tune]\npopulaton = 8\n' + GAIN, "did you mean 'population'"),
+    ('[tune]\npopulation = 1\n' + GAIN, "tune.population"),
+    ('[tune]\nsigma = -1\n' + GAIN, "tune.sigma"),
+    ('[tune]\nresample = "yes"\n' + GAIN, "tune.resample"),
+    ('[objective]\nspeed_err = 1.0\n' + GAIN, "did you mean 'speed_err_rms'"),
+    ("", "at least one [[gain]]"),
+    ('[[gain]]\nname = "controller.kk1"\nmin = 1.0\nmax = 2.0\n', "did you mean 'controller.k1'"),
+    ('[[gain]]\nname = "robot.mass_torso"\nmin = 1.0\nmax = 2.0\n', "not a controller gain"),
+    ('[[gain]]\nname = "controller.k1"\nmax = 2.0\n', "'min' is required"),
+    ('[[gain]]\nname = "controller.k1"\nmin = 5.0\nmax = 2.0\n', "max must be above min"),
+    ('[[gain]]\nname = "controller.k1"\nmin = 0.0\nmax = 2.0\nlog = true\n', "needs min > 0"),
+    ('[[gain]]\nname = "controller.k1"\nmin = 1.0\nmax = 2.0\n', "init 115"),  # default outside box
+    ('[[gain]]\nname = "controller.k_vf"\nmin = 0.5\nmax = 2.0\n', "min 0.5 is refused"),
+    (GAIN + GAIN, "listed twice"),
+    (GAIN + '[[case]]\nset = { "scenario.bogus" = 1 }\n', "scenario.bogus"),
+    (GAIN + '[[case]]\nset = { "sim.timestep" = 0.002 }\n', "change the compiled model"),
+    (GAIN + '[[case]]\nset = { "scenario.duration" = 3.0 }\n', "one duration per sweep"),
+    (GAIN + '[[case]]\nrandom = { "scenario.push.time" = [2.0] }\n', "expected [low, high]"),
+    (GAIN + '[[case]]\nset = { "scenario.target_speed" = 9.0 }\n', "target speed"),
+    (GAIN + '[[case]]\nset = { "controller.k1" = 50.0 }\n', "a searched gain"),
+    (GAIN + '[[case]]\nname = "a"\n[[case]]\nname = "a"\n', "case names must differ"),
+    (GAIN + '[[case]]\nseeds = 0\n', "seeds"),
+    ('[tune]\npopulation = 65536\n' + GAIN + '[[case]]\nseeds = 4\n', "walkers a generation"),
+    ('base = "nope.toml"\n' + GAIN, "not found"),
+    ("x = [", "invalid TOML"),
+]
+
+
+@pytest.mark.parametrize("text,needle", BAD, ids=[b[1][:30] for b in BAD])
+def test_a_bad_spec_is_refused_naming_the_key(text, needle):
+    with pytest.raises(TuneSpecError) as e:
+        parse_tune_spec(text)
+    assert needle in str(e.value), str(e.value)
+
+
+def test_cli_refuses_a_bad_spec_with_exit_2_and_writes_nothing(tmp_path, capsys):
+    p = tmp_path / "t.toml"
+    p.write_text('[[gain]]\nname = "controller.k1"\nmin = 1\nmax = 2000\nlgo = true\n')
+    rc = cli.main(["tune", str(p), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "did you mean 'log'" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_dry_run_prints_the_walkers_per_generation(tmp_path, capsys):
+    p = tmp_path / "t.toml"
+    p.write_text(CPU.replace("seeds = 1", "seeds = 3"))
+    assert cli.main(["tune", str(p), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
+    assert capsys.readouterr().out.strip() == "12"  # population 4 x 3 seeds
+
+
+# ------------------------------------------------------------------------------- the box
+def test_unit_box_maps_linear_and_log_gains_and_clips():
+    s = spec()
+    k1, fi = s.gains
+    rng = np.random.default_rng(0)
+    v = np.exp(rng.uniform(np.log(10.0), np.log(800.0), 50))
+    u = np.array([k1.to_unit(x) for x in v])
+    np.testing.assert_allclose(k1.from_unit(u), v, rtol=1e-12)
+    np.testing.assert_allclose(np.log10(k1.from_unit(np.array([0.0, 0.5, 1.0]))),
+                               [1.0, 0.5 * (1.0 + np.log10(800.0)), np.log10(800.0)], rtol=1e-12)
+    np.testing.assert_allclose(fi.from_unit(np.array([0.0, 0.25, 1.0])), [20.0, 90.0, 300.0])
+    np.testing.assert_allclose(fi.from_unit(np.array([-0.5, 1.7])), [20.0, 300.0])  # clipped
+    vals, pen = tune.candidate_values(s, np.array([[0.5, 0.5], [1.5, -0.2], [0.0, 1.0]]))
+    np.testing.assert_allclose(pen, [0.0, 0.25 + 0.04, 0.0])
+    np.testing.assert_allclose(vals["controller.f_init"], [160.0, 20.0, 300.0])
+
+
+# ------------------------------------------------------------------------------- objective
+def _row(fell=False, t_fall=None, rms=0.05, mx=0.1, cot=0.3, diverged=False, t_div=None):
+    return {"fell": fell, "t_fall": t_fall, "diverged": diverged, "t_diverged": t_div,
+            "speed_err_rms": rms, "speed_err_max": mx, "cost_of_transport": cot}
+
+
+def test_any_fall_ranks_below_any_walker_that_stays_up_then_time_then_speed():
+    s = dataclasses.replace(spec(), population=5, weights={"speed_err_rms": 1.0, "speed_err_max": 0.5,
+                                                          "cost_of_transport": 0.1})
+    T = s.duration
+    rows = [
+        _row(rms=2.9, mx=5.0, cot=float("nan")),  # all up, terrible speed (clipped, still < 10)
+        _row(rms=0.01, mx=0.02, cot=0.2),  # all up, good
+        _row(fell=True, t_fall=0.99 * T, rms=0.0),  # fell at the very end
+        _row(fell=True, t_fall=0.2 * T),  # fell early
+        _row(diverged=True, t_div=0.5 * T, rms=float("nan")),  # diverged: a fall at t_diverged
+    ]
+    valid = np.array([True, True, True, True, True])
+    o = tune.objective(s, rows, valid, np.zeros(5))
+    j = o["objective"]
+    assert list(np.argsort(j)) == [1, 0, 2, 4, 3]
+    assert j[0] < tune.J_FALL <= j[2]
+    assert math.isclose(j[1], 0.01 + 0.5 * 0.02 + 0.1 * 0.2, rel_tol=1e-12)
+    assert math.isclose(j[3], tune.J_FALL + 10 * 0.8, rel_tol=1e-9)
+    assert list(o["walkers_up"]) == [1, 1, 0, 0, 0]
+    bad = tune.objective(s, rows, np.array([True, False, True, True, True]), np.zeros(5))["objective"]
+    assert bad[1] == tune.J_INVALID and bad[1] > j.max()
+
+
+def test_walker_lost_counts_the_earlier_of_fall_and_divergence():
+    lost = tune.walker_lost([_row(), _row(fell=True, t_fall=1.0), _row(fell=True, t_fall=1.5, diverged=True,
+                                                                       t_div=0.5)], 2.0)
+    np.testing.assert_allclose(lost, [0.0, 0.5, 0.75])
+
+
+# ------------------------------------------------------------------------------- the batch
+def test_generation_params_equal_configs_built_the_sweeps_way(engine):
+    """Candidate-major walkers; each candidate's gains and each case's settings and seeds as
+    apply_values + params_from_config would give them (the sweep's path)."""
+    text = CPU.replace('[[case]]\nname = "v069"\nseeds = 1\n',
+                       '[[case]]\nname = "slow"\nseeds = 1\nset = { "scenario.target_speed" = 0.5 }\n'
+                       '[[case]]\nname = "pushed"\nseeds = 2\nrandom = { "scenario.push.time" = [1.0, 1.5] }\n'
+                       'set = { "scenario.push.magnitude" = 60.0, "scenario.push.angle" = 90.0 }\n')
+    text = text.replace("[tune]\n", "[tune]\nresample = true\n")
+    s = parse_tune_spec(text)
+    assert s.walkers_per_candidate == 3 and s.batch == 12
+    u = np.random.default_rng(3).uniform(0, 1, (4, 2))
+    vals, _ = tune.candidate_values(s, u)
+    for g in (0, 2):
+        walkers = tune.generation_walkers(s, g)
+        got = tune.batch_params(engine, s, walkers, vals)
+        pushes = [cfg.scenario.push.time for _, cfg in walkers[1:]]
+        assert all(1.0 <= t <= 1.5 for t in pushes) and pushes[0] != pushes[1]
+        for p in range(4):
+            for w, (ci, _) in enumerate(walkers):
+                cfg = sweep.apply_values(s.cases[ci].cfg, {
+                    "controller.k1": float(vals["controller.k1"][p]),
+                    "controller.f_init": float(vals["controller.f_init"][p]),
+                    "scenario.seed": s.base.scenario.seed + g * 3 + w,
+                    **({"scenario.push.time": pushes[w - 1]} if ci == 1 else {})})
+                ref = engine.params_from_config(cfg, 0)
+                mine = jax_index(got, p * 3 + w)
+                for a, b in zip(_leaves(ref), _leaves(mine)):
+                    np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6)
+    w0, w2 = tune.generation_walkers(s, 0), tune.generation_walkers(s, 2)
+    assert [c.scenario.seed for _, c in w0] != [c.scenario.seed for _, c in w2]  # resample: new seeds
+
+
+def jax_index(tree, i):
+    import jax
+
+    return jax.tree.map(lambda x: x[i], tree)
+
+
+def _leaves(tree):
+    import jax
+
+    return jax.tree.leaves(tree)
+
+
+def test_state_file_round_trips_exactly(tmp_path):
+    import jax
+
+    s = spec()
+    es, params = tune.make_es(s)
+    key = jax.random.PRNGKey(5)
+    st = es.init(key, jax.numpy.full(2, 0.3), params)
+    pop, st = es.ask(key, st, params)
+    st, _ = es.tell(key, pop, jax.numpy.arange(4.0), st, params)
+    tune.save_state(tmp_path / "s.npz", st, key, 7, {"u": np.array([0.1, 0.2]), "objective": 1.5,
+                                                      "generation": 3})
+    st2, key2, g, best = tune.load_state(tmp_path / "s.npz", es.init(key, jax.numpy.zeros(2), params))
+    for a, b in zip(jax.tree.leaves(st), jax.tree.leaves(st2)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert np.array_equal(key, key2) and g == 7 and best["generation"] == 3
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp file left
+
+
+# ------------------------------------------------------------------------------- the loop
+@pytest.fixture(scope="module")
+def tuned(engine, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tune") / "full"
+    res = tune.run_tune(spec(), out, engine=engine)
+    return out, res
+
+
+def test_a_cpu_tune_improves_on_generation_0_and_writes_its_results(tuned):
+    out, res = tuned
+    h = tune.read_history(out)
+    assert [r["generation"] for r in h] == [0, 1, 2] and res.generations_run == [0, 1, 2]
+    assert h[-1]["best_so_far"] < h[0]["best"]  # better than the best of generation 0
+    assert all(h[i + 1]["best_so_far"] <= h[i]["best_so_far"] for i in range(2))
+    # the best so far is the best evaluated objective over all rows
+    objs = [pq.read_table(out / "generations" / f"gen-{g:05d}.parquet").column("objective").to_pylist()
+            for g in range(3)]
+    assert math.isclose(min(min(o) for o in objs), h[-1]["best_so_far"], rel_tol=1e-12)
+    t0 = pq.read_table(out / "generations" / "gen-00000.parquet")
+    assert t0.num_rows == 4 and {"controller.k1", "objective", "fell", "speed_err_rms"} <= set(t0.column_names)
+    # the tuned config loads and holds the best gains
+    from mjx_walk import config
+
+    cfg = config.load(str(out / "tuned.toml"))
+    assert math.isclose(cfg.controller.k1, res.best["values"]["controller.k1"], rel_tol=1e-12)
+    assert math.isclose(cfg.controller.f_init, res.best["values"]["controller.f_init"], rel_tol=1e-12)
+
+
+def test_killed_then_resumed_tune_ends_bitwise_where_the_uninterrupted_one_does(tuned, engine, tmp_path):
+    out_full, _ = tuned
+    out = tmp_path / "killed"
+
+    def kill(g, row):
+        if g == 1:
+            raise KeyboardInterrupt  # between generations 1 and 2: generation 2 never starts
+
+    with pytest.raises(KeyboardInterrupt):
+        tune.run_tune(spec(), out, engine=engine, on_generation=kill)
+    assert [r["generation"] for r in tune.read_history(out)] == [0, 1]
+    res = tune.run_tune(spec(), out, resume=True, engine=engine)
+    assert res.generations_run == [2]
+    a, b = np.load(out_full / "state.npz"), np.load(out / "state.npz")
+    assert sorted(a.files) == sorted(b.files)
+    for k in a.files:
+        assert np.array_equal(a[k], b[k]), k
+    for g in range(3):
+        ta = pq.read_table(out_full / "generations" / f"gen-{g:05d}.parquet")
+        tb = pq.read_table(out / "generations" / f"gen-{g:05d}.parquet")
+        assert ta.equals(tb), g
+    assert (out / "tuned.toml").read_text() == (out_full / "tuned.toml").read_text().replace(
+        str(out_full), str(out))
+
+
+def test_a_tune_dir_refuses_a_fresh_start_another_spec_and_an_empty_resume(tuned, engine, tmp_path):
+    out, _ = tuned
+    with pytest.raises(tune.TuneError, match="already holds a tune"):
+        tune.run_tune(spec(), out, engine=engine)
+    other = parse_tune_spec(CPU.replace("seed = 1\n", "seed = 2\n", 1))
+    with pytest.raises(tune.TuneError, match="another tune"):
+        tune.run_tune(other, out, resume=True, engine=engine)
+    with pytest.raises(tune.TuneError, match="nothing to resume"):
+        tune.run_tune(spec(), tmp_path / "empty", resume=True, engine=engine)

@@ -369,6 +369,8 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise SpecError(f"{where0}: invalid TOML: {e}") from None
+    if "tune" in raw and "gain" in raw:
+        raise SpecError(f"{where0}: a tune spec ([tune], [[gain]]); run it with mjx-walk tune")
     for k in raw:
         if k not in _TOP_KEYS:
             hint = difflib.get_close_matches(k, _TOP_KEYS, n=1)

@@ -260,6 +260,8 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise TuneSpecError(f"{where0}: invalid TOML: {e}") from None
+    if "axis" in raw or "replicas" in raw or "sweep" in raw:
+        raise TuneSpecError(f"{where0}: a sweep spec ([[axis]], replicas); run it with mjx-walk sweep")
     _keys(where0, raw, _TOP)
     opts = _keys("[tune]", raw.get("tune", {}), _TUNE)
     seed = int(_num("tune.seed", opts.get("seed", 0), 0, SEED_MAX, integer=True))

@@ -44,6 +44,8 @@ for st in ${*:-paper2ms k1k2}; do
   esac
   stamp "end $st rc=$?"
 done
-# what comes back: metrics.json is large at 4096 walkers, keep it (a few MB); drop trajectories
 find "$OUT" -name trajectory.npz -size +40M -delete
-du -sh "$OUT"/* 2>/dev/null | tail -20
+# what comes back: at most 8 files, 2 folders down: everything but the two logs in one archive
+( cd "$OUT" && items=$(ls -A | grep -v -x -e stages.log -e card.txt -e results.tgz) \
+  && [[ -n "$items" ]] && tar czf results.tgz $items && rm -rf $items )
+ls -la "$OUT"

@@ -15,11 +15,33 @@ def test_config_loads(path):
     assert cfg.sim.substeps >= 1 and cfg.scenario.duration > 0
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "sweeps").glob("*.toml")), ids=lambda p: p.name)
+SPECS = sorted((ROOT / "sweeps").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", [p for p in SPECS if not p.name.startswith("tune_")], ids=lambda p: p.name)
 def test_sweep_spec_expands(path):
     spec = sweep.load_spec(path)
     assert spec.n_walkers >= 1
     assert spec.axis_names
+
+
+@pytest.mark.parametrize("path", [p for p in SPECS if p.name.startswith("tune_")], ids=lambda p: p.name)
+def test_tune_spec_parses(path):
+    from mjx_walk import tune
+
+    spec = tune.load_tune_spec(path)
+    assert spec.batch >= 2 and spec.gains
+    # every case's first generation is a valid set of walkers
+    assert len(tune.generation_walkers(spec, 0)) == spec.walkers_per_candidate
+
+
+def test_a_tune_spec_given_to_sweep_and_a_sweep_spec_given_to_tune_say_so():
+    from mjx_walk import tune
+
+    with pytest.raises(sweep.SpecError, match="mjx-walk tune"):
+        sweep.load_spec(ROOT / "sweeps/tune_speed_range_cpu.toml")
+    with pytest.raises(tune.TuneSpecError, match="mjx-walk sweep"):
+        tune.load_tune_spec(ROOT / "sweeps/smoke.toml")
 
 
 def test_paper_2ms_is_the_paper_scenario_on_a_2ms_step():

@@ -1,0 +1,63 @@
+#!/bin/bash
+# Issue #13 on one GPU, in stages that each write their own files under $OUT (a stage cut off by
+# the deadline loses only itself; the tune, stopped by SIGINT, keeps its finished generations and
+# resumes from them). Through the device tool, with carry [".whl"] (evosax and its imports added to
+# .whl by the commands in docs/tune.md):
+#   DL=560 OUT=$OUT bash scripts/device_issue13.sh [stage ...]
+# stages:
+#   tune         mjx-walk tune sweeps/tune_speed_range.toml (1024 walkers x 20 s a generation)
+#   range        sweeps/speed_range.toml (paper.toml) and sweeps/speed_range_tuned.toml
+#   push         sweeps/push.toml and sweeps/push_tuned.toml
+#   kvf          sweeps/kvf_speed.toml
+# configs/tuned.toml: taken from $OUT/tune_speed/tuned.toml when the tune ran in this call, else
+# from $TUNED (a tuned.toml brought back from an earlier call) or the committed file.
+set -u
+python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
+  2>/dev/null
+export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/mjxcache
+OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
+T0=$(date +%s); DL=${DL:-560}
+left() { echo $(( T0 + DL - $(date +%s) )); }
+tmo() { local l; l=$(left); (( l > $1 )) && l=$1; (( l < 1 )) && l=1; echo "$l"; }
+stamp() { echo "[$(date +%T) +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT/stages.log"; }
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
+python3 -c "import jax, mujoco, evosax; print('jax', jax.__version__, 'mujoco', mujoco.__version__, 'evosax', evosax.__version__ if hasattr(evosax, '__version__') else '?', jax.devices())" \
+  2>&1 | tee -a "$OUT/card.txt"
+use_tuned() {
+  local src=${1:-}
+  if [[ -n "$src" && -f "$src" ]]; then
+    sed 's#^extends = .*#extends = "paper.toml"#' "$src" > configs/tuned.toml
+    cp configs/tuned.toml "$OUT/tuned.toml"
+  fi
+}
+use_tuned "${TUNED:-}"
+for st in ${*:-tune range}; do
+  if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
+  stamp "start $st"
+  case $st in
+    tune)
+      timeout -s INT $(tmo 540) python3 -m mjx_walk tune sweeps/tune_speed_range.toml --out "$OUT/tune_speed" \
+        > "$OUT/tune_speed.log" 2>&1
+      tail -25 "$OUT/tune_speed.log" | tee -a "$OUT/stages.log"
+      use_tuned "$OUT/tune_speed/tuned.toml" ;;
+    range)
+      for s in speed_range speed_range_tuned; do
+        timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/$s.toml --out "$OUT/$s" --quiet > "$OUT/$s.log" 2>&1
+        tail -2 "$OUT/$s.log" | tee -a "$OUT/stages.log"
+      done ;;
+    push)
+      for s in push push_tuned; do
+        timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/$s.toml --out "$OUT/$s" --quiet > "$OUT/$s.log" 2>&1
+        tail -2 "$OUT/$s.log" | tee -a "$OUT/stages.log"
+      done ;;
+    kvf)
+      timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/kvf_speed.toml --out "$OUT/kvf_speed" --quiet > "$OUT/kvf_speed.log" 2>&1
+      tail -2 "$OUT/kvf_speed.log" | tee -a "$OUT/stages.log" ;;
+    *) stamp "unknown stage $st" ;;
+  esac
+  stamp "end $st rc=$?"
+done
+# what comes back: at most 8 files, 2 folders down: everything but the two logs in one archive
+( cd "$OUT" && items=$(ls -A | grep -v -x -e stages.log -e card.txt -e results.tgz) \
+  && [[ -n "$items" ]] && tar czf results.tgz $items && rm -rf $items )
+ls -la "$OUT"

@@ -49,7 +49,7 @@ J_INVALID = 25.0  # objective of a candidate whose gains the config refuses
 TERM_CLIP = 3.0  # each survivor term clipped to [0, 3]
 MAX_TUNE_WALKERS = 2 ** 17  # population x walkers per candidate, one batch
 _TOP = ("base", "name", "description", "tune", "settings", "objective", "gain", "case")
-_TUNE = ("seed", "population", "generations", "sigma", "resample", "box_penalty")
+_TUNE = ("seed", "population", "generations", "sigma", "resample", "box_penalty", "baseline")
 _OBJ = ("speed_err_rms", "speed_err_max", "cost_of_transport")
 _GAIN = ("name", "min", "max", "log", "init")
 _CASE = ("name", "seeds", "set", "random")
@@ -121,6 +121,7 @@ class TuneSpec:
     sigma: float
     resample: bool
     box_penalty: float
+    baseline: bool
     weights: dict
     text: str  # the spec's TOML text (its digest identifies the tune)
 
@@ -272,6 +273,9 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     if not isinstance(resample, bool):
         raise TuneSpecError(f"tune.resample must be true or false, got {resample!r}")
     box_penalty = float(_num("tune.box_penalty", opts.get("box_penalty", 1.0), 0.0, 1e3))
+    baseline = opts.get("baseline", True)
+    if not isinstance(baseline, bool):
+        raise TuneSpecError(f"tune.baseline must be true or false, got {baseline!r}")
     w = _keys("[objective]", raw.get("objective", {}), _OBJ)
     weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0}
     for k, v in w.items():
@@ -325,11 +329,12 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
                 raise TuneSpecError(f"case {c.name!r} sets {k!r}, which is a searched gain")
     spec = TuneSpec(name=title, description=desc, base=base, base_path=abs_base, gains=gains,
                     cases=cases, seed=seed, population=pop, generations=gens, sigma=sigma,
-                    resample=resample, box_penalty=box_penalty, weights=weights, text=text)
+                    resample=resample, box_penalty=box_penalty, baseline=baseline, weights=weights,
+                    text=text)
     if spec.batch > MAX_TUNE_WALKERS:
         raise TuneSpecError(f"population {pop} x {spec.walkers_per_candidate} walkers per candidate "
                             f"= {spec.batch} walkers a generation; at most {MAX_TUNE_WALKERS}")
-    last_seed = base.scenario.seed + spec.walkers_per_candidate * (gens if resample else 1)
+    last_seed = base.scenario.seed + spec.walkers_per_candidate * max(gens, pop)
     if last_seed > SEED_MAX:
         raise TuneSpecError(f"scenario.seed {base.scenario.seed} + the tune's seeds exceed {SEED_MAX}")
     return spec
@@ -352,12 +357,14 @@ def load_tune_spec(path: str | os.PathLike) -> TuneSpec:
 
 
 # ------------------------------------------------------------------------------ evaluation
-def generation_walkers(spec: TuneSpec, generation: int) -> list[tuple[int, Config]]:
+def generation_walkers(spec: TuneSpec, generation: int, draw: int | None = None) -> list[tuple[int, Config]]:
     """The walkers each candidate runs in ``generation``: (case index, config) with its seed and
-    random settings; the same for every candidate (common random numbers)."""
+    random settings; the same for every candidate (common random numbers). ``draw`` picks the
+    draw of seeds and random settings instead (default: the generation's when ``resample``, else
+    draw 0)."""
     from mjx_walk import sweep
 
-    g = generation if spec.resample else 0
+    g = draw if draw is not None else (generation if spec.resample else 0)
     seed0 = spec.base.scenario.seed + g * spec.walkers_per_candidate
     out = []
     j = 0
@@ -380,12 +387,18 @@ def candidate_values(spec: TuneSpec, u: np.ndarray) -> tuple[dict, np.ndarray]:
     return vals, spec.box_penalty * over
 
 
-def batch_params(eng, spec: TuneSpec, walkers: list[tuple[int, Config]], vals: dict):
-    """Walker params of a generation: candidate-major (walker p * W + w), gains set per candidate."""
-    per = [eng.params_from_config(cfg, 0) for _, cfg in walkers]
-    one = eng.stack(per)  # (W, ...)
+def batch_params(eng, spec: TuneSpec, walkers, vals: dict):
+    """Walker params of a generation: candidate-major (walker p * W + w), gains set per candidate.
+
+    ``walkers``: one list of (case, config) for every candidate, or one list per candidate."""
     pop = len(next(iter(vals.values())))
-    tiled = _tile(one, pop)
+    if walkers and isinstance(walkers[0], list):
+        if len(walkers) != pop:
+            raise ValueError(f"{len(walkers)} walker lists for {pop} candidates")
+        tiled = eng.stack([eng.params_from_config(cfg, 0) for ws in walkers for _, cfg in ws])
+        walkers = walkers[0]
+    else:
+        tiled = _tile(eng.stack([eng.params_from_config(cfg, 0) for _, cfg in walkers]), pop)
     ctrl = tiled.ctrl
     repl = {}
     w = len(walkers)
@@ -521,6 +534,36 @@ def load_state(path: Path, template):
 
 
 # ------------------------------------------------------------------------------- the loop
+BASELINE = "baseline.parquet"
+
+
+def evaluate_baseline(spec: TuneSpec, eng, out: Path, rep) -> dict:
+    """The start gains (each gain's ``init``) on ``population`` draws of seeds, in one batch of
+    the generations' shape (no new compilation): copy ``p`` walks the seeds and random settings of
+    generation ``p`` (with ``resample``; else draw ``p``), so copy 0 meets generation 0's walkers.
+    Rows to ``baseline.parquet``; returns the summary written into ``tune.json``."""
+    from mjx_walk import sweep
+
+    pop = spec.population
+    vals = {g.name: np.full(pop, g.init) for g in spec.gains}
+    draws = [generation_walkers(spec, p, draw=p) for p in range(pop)]
+    t0 = time.perf_counter()
+    res = eng.run(batch_params(eng, spec, draws, vals), spec.duration, record=0, stage=rep.stage)
+    obj = objective(spec, res.rows, np.ones(pop, bool), np.zeros(pop))
+    table = _generation_table(spec, -1, vals, obj, res.rows, draws)
+    sweep.write_parquet_atomic(table, out / BASELINE)
+    j = obj["objective"]
+    row = {"objective_draw0": float(j[0]), "objective_median": float(np.median(j)),
+           "objective_best": float(np.min(j)), "objective_worst": float(np.max(j)),
+           "draws_all_up": int(obj["all_up"].sum()), "draws": pop,
+           "walkers_up_share": float(obj["walkers_up"].sum() / spec.batch),
+           "values": {g.name: g.init for g in spec.gains}, "wall_s": time.perf_counter() - t0}
+    rep.line(f"baseline (the start gains on {pop} draws of the cases): objective on generation 0's "
+             f"draw {row['objective_draw0']:.4g}, median {row['objective_median']:.4g}; all walkers "
+             f"up in {row['draws_all_up']}/{pop} draws, {100 * row['walkers_up_share']:.0f} % of walkers up")
+    return row
+
+
 @dataclasses.dataclass
 class TuneResult:
     out: Path
@@ -613,10 +656,13 @@ def _write_text_atomic(path: Path, text: str) -> None:
 
 
 def _generation_table(spec: TuneSpec, g: int, vals: dict, obj: dict, rows: list[dict], walkers):
-    """One row per evaluated walker: generation, candidate, gains, case, seed, objective, metrics."""
+    """One row per evaluated walker: generation, candidate, gains, case, seed, objective, metrics.
+
+    ``walkers``: the (case, config) list every candidate ran, or one such list per candidate."""
     import pyarrow as pa
 
     w = spec.walkers_per_candidate
+    per = walkers if walkers and isinstance(walkers[0], list) else None
     cols: dict[str, list] = {"generation": [], "candidate": [], "case": [], "seed": []}
     for gname in vals:
         cols[gname] = []
@@ -626,10 +672,11 @@ def _generation_table(spec: TuneSpec, g: int, vals: dict, obj: dict, rows: list[
         cols[k] = []
     for i, r in enumerate(rows):
         p, j = divmod(i, w)
+        ci, cfg = (per[p] if per is not None else walkers)[j]
         cols["generation"].append(g)
         cols["candidate"].append(p)
-        cols["case"].append(spec.cases[walkers[j][0]].name)
-        cols["seed"].append(walkers[j][1].scenario.seed)
+        cols["case"].append(spec.cases[ci].name)
+        cols["seed"].append(cfg.scenario.seed)
         for gname, v in vals.items():
             cols[gname].append(float(v[p]))
         cols["objective"].append(float(obj["objective"][p]))
@@ -699,6 +746,7 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
             key, k_init = jax.random.split(key)
             state = es.init(k_init, jax.numpy.asarray(u0), es_params)
             g0, best, hist = 0, {"u": u0.astype(np.float64), "objective": math.inf, "generation": -1}, []
+            save_state(out / STATE_FILE, state, key, 0, best)  # resumable from here on
 
         eng = engine
         if eng is not None and (eng.cfg.robot != spec.base.robot or eng.cfg.sim != spec.base.sim):
@@ -708,6 +756,11 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
 
             with rep.stage("building the model"):
                 eng = Engine(spec.base, devices=devices)
+        if spec.baseline and not (out / BASELINE).exists() and g0 < spec.generations:
+            base_row = evaluate_baseline(spec, eng, out, rep)
+            man = json.loads(mpath.read_text())
+            man["baseline"] = base_row
+            sweep.write_json_atomic(mpath, man)
         ran = []
         for g in range(g0, spec.generations):
             t0 = time.perf_counter()

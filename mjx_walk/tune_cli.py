@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import sys
@@ -34,8 +35,10 @@ def register(sub) -> None:
     t.set_defaults(func=cmd_tune)
 
 
-def plot_history(hist: list[dict], path: str | os.PathLike, title: str = "") -> None:
-    """Objective per generation (best, median, best so far) to a PNG (log scale)."""
+def plot_history(hist: list[dict], path: str | os.PathLike, title: str = "",
+                 baseline: dict | None = None) -> None:
+    """Objective per generation (best, median, best so far; the start gains' objective on
+    generation 0's draw as a line) to a PNG (log scale)."""
     import matplotlib
     import matplotlib.ticker
 
@@ -49,6 +52,9 @@ def plot_history(hist: list[dict], path: str | os.PathLike, title: str = "") -> 
     ax.plot(g, [h["median"] for h in hist], "-", color="0.6", label="median of the generation")
     ax.plot(g, [h["best"] for h in hist], "o-", ms=3, label="best of the generation")
     ax.plot(g, [h["best_so_far"] for h in hist], "k--", label="best so far")
+    if baseline:
+        ax.axhline(baseline["objective_draw0"], color="tab:green", lw=1.0,
+                   label="start gains (generation 0's draw)")
     ax.axhline(J_FALL, color="tab:red", lw=0.8, ls=":")
     ax.text(g[0] if g else 0, J_FALL * 1.05, "above: a walker fell", color="tab:red", fontsize=8)
     ax.set_yscale("log")
@@ -117,8 +123,13 @@ def cmd_tune(a) -> int:
               f"finished are kept in {a.out}; to resume: {_resume_cmd(a)}", file=sys.stderr)
         return 130
     hist = tune.read_history(a.out)
+    man = json.loads((Path(a.out) / tune.MANIFEST).read_text())
     if hist:
-        plot_history(hist, Path(a.out) / "objective.png", f"mjx-walk tune {spec.name}")
+        plot_history(hist, Path(a.out) / "objective.png", f"mjx-walk tune {spec.name}",
+                     man.get("baseline"))
+    if man.get("baseline"):
+        print(f"mjx-walk tune: the start gains scored {man['baseline']['objective_draw0']:.6g} on "
+              f"generation 0's draw", file=sys.stderr)
     b = res.best
     vals = "  ".join(f"{k}={v:.6g}" for k, v in b["values"].items())
     print(f"mjx-walk tune: {len(res.generations_run)} generation(s) run in {res.wall_s:.1f} s; best "

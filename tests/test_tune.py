@@ -243,6 +243,11 @@ def test_a_cpu_tune_improves_on_generation_0_and_writes_its_results(tuned):
     objs = [pq.read_table(out / "generations" / f"gen-{g:05d}.parquet").column("objective").to_pylist()
             for g in range(3)]
     assert math.isclose(min(min(o) for o in objs), h[-1]["best_so_far"], rel_tol=1e-12)
+    # the start gains on population draws, copy 0 on generation 0's walkers
+    bl = pq.read_table(out / "baseline.parquet").to_pydict()
+    g0 = pq.read_table(out / "generations" / "gen-00000.parquet").to_pydict()
+    assert len(bl["seed"]) == 4 and set(bl["controller.k1"]) == {12.0} and set(bl["controller.f_init"]) == {40.0}
+    assert bl["seed"][0] == g0["seed"][0] and bl["candidate"] == [0, 1, 2, 3]
     t0 = pq.read_table(out / "generations" / "gen-00000.parquet")
     assert t0.num_rows == 4 and {"controller.k1", "objective", "fell", "speed_err_rms"} <= set(t0.column_names)
     # the tuned config loads and holds the best gains

@@ -44,6 +44,7 @@ from typing import Any, Callable
 import numpy as np
 
 from mjx_walk import configio
+from mjx_walk.atomic import fsync_dir, json_safe, tmp_name, write_atomic, write_json_atomic  # noqa: F401  (re-exported)
 from mjx_walk.provenance import git_revision, versions  # noqa: F401  (re-exported)
 from mjx_walk.config import SEED_MAX, Config
 
@@ -362,6 +363,23 @@ def _hashable(v):
     return tuple(_hashable(x) for x in v) if isinstance(v, (list, tuple)) else v
 
 
+def load_base(base_path: str | None, settings: dict, base_dir=None) -> Config:
+    """A spec's base config with its ``[settings]`` (dotted names, derived ones included) and no
+    recording; raises :class:`SpecError` naming the base and the setting."""
+    settings = _flatten(settings)
+    real = {k: v for k, v in settings.items() if k not in PSEUDO}
+    derived = {k: v for k, v in settings.items() if k in PSEUDO}
+    overrides = [f"{k}={_toml_literal(v, k)}" for k, v in real.items()]
+    try:
+        base = configio.load_config(Config, base_path, overrides, base_dir=base_dir)
+        if derived:
+            base = apply_values(base, derived)
+    except configio.ConfigError as e:
+        what = f"base config {base_path!r}" if base_path else "base config"
+        raise SpecError(f"{what} with [settings]: {e}") from None
+    return configio.replace_path(base, "output.record", 0)
+
+
 def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str | None = None) -> Spec:
     """Parse and validate a sweep spec (raises :class:`SpecError`)."""
     where0 = path or "spec"
@@ -403,19 +421,7 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
     settings = raw.get("settings", {})
     if not isinstance(settings, dict):
         raise SpecError("[settings] must be a table")
-    settings = _flatten(settings)
-    real, derived = {}, {}
-    for k, v in settings.items():
-        (derived if k in PSEUDO else real)[k] = v
-    overrides = [f"{k}={_toml_literal(v, k)}" for k, v in real.items()]
-    try:
-        base = configio.load_config(Config, base_path, overrides, base_dir=base_dir)
-        if derived:
-            base = apply_values(base, derived)
-    except configio.ConfigError as e:
-        what = f"base config {base_path!r}" if base_path else "base config"
-        raise SpecError(f"{what} with [settings]: {e}") from None
-    base = configio.replace_path(base, "output.record", 0)
+    base = load_base(base_path, settings, base_dir)
 
     # Axes: each value validated alone against the base (names the axis), then the grid.
     axes_raw = raw.get("axis", [])
@@ -517,56 +523,7 @@ def load_spec(path: str | os.PathLike) -> Spec:
 # --------------------------------------------------------------------------- files
 
 
-def _fsync_dir(d: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(d, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def _tmp_name(final: Path) -> Path:
-    # A leading dot: pyarrow.dataset (and pandas) skip it, so a half-written file is never read.
-    return final.with_name(f".{final.name}.{os.getpid()}.tmp")
-
-
-def json_safe(v):
-    """``v`` with NaN and infinities as ``None`` (standard JSON: null) and numpy scalars as Python."""
-    if isinstance(v, dict):
-        return {k: json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [json_safe(x) for x in v]
-    if isinstance(v, np.generic) or (isinstance(v, np.ndarray) and v.ndim == 0):
-        v = v.item()
-    if isinstance(v, float) and (v != v or v in (float("inf"), float("-inf"))):
-        return None
-    return v
-
-
-def write_json_atomic(path: Path, obj: Any) -> None:
-    """Write standard JSON (null for NaN) to a temp name in the same folder, fsync, rename over ``path``."""
-    path = Path(path)
-    tmp = _tmp_name(path)
-    try:
-        with open(tmp, "w") as f:
-            json.dump(json_safe(obj), f, indent=1, allow_nan=False, default=_json_default)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:  # a full disk, Ctrl-C: the old file stays whole, no temp file stays
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
-
-
-def _json_default(v):
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, (set, tuple)):
-        return list(v)
-    return repr(v)
+_fsync_dir, _tmp_name = fsync_dir, tmp_name  # (older names, used by tests)
 
 
 def chunk_path(out: Path, k: int) -> Path:
@@ -577,21 +534,12 @@ def write_parquet_atomic(table, final: Path) -> None:
     """Write a table under ``final`` so that no partial file ever carries the final name."""
     import pyarrow.parquet as pq
 
-    tmp = _tmp_name(final)
-    try:
-        with open(tmp, "wb") as f:
-            pq.write_table(table, f)
-            f.flush()
-            os.fsync(f.fileno())
+    def pause():
         delay = float(os.environ.get(COMMIT_DELAY_ENV, "0") or 0)
         if delay > 0:
             time.sleep(delay)
-        os.replace(tmp, final)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(final.parent)
+
+    write_atomic(final, lambda f: pq.write_table(table, f), before_rename=pause)
 
 
 def _arrow_type(values):

@@ -24,14 +24,12 @@ generation's batch (walkers, seeds, layout) is a function of the spec and the ge
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import difflib
 import hashlib
 import json
 import math
 import os
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -40,6 +38,7 @@ from typing import Any, Callable
 import numpy as np
 
 from mjx_walk import configio
+from mjx_walk.atomic import write_atomic, write_text_atomic
 from mjx_walk.config import SEED_MAX, Config
 from mjx_walk.control.params import ControllerConfig
 
@@ -291,18 +290,10 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     settings = raw.get("settings", {})
     if not isinstance(settings, dict):
         raise TuneSpecError("[settings] must be a table")
-    settings = sweep._flatten(settings)
-    real = {k: v for k, v in settings.items() if k not in sweep.PSEUDO}
-    derived = {k: v for k, v in settings.items() if k in sweep.PSEUDO}
     try:
-        overrides = [f"{k}={sweep._toml_literal(v, k)}" for k, v in real.items()]
-        base = configio.load_config(Config, base_path, overrides, base_dir=base_dir)
-        if derived:
-            base = sweep.apply_values(base, derived)
-    except (configio.ConfigError, sweep.SpecError) as e:
-        what = f"base config {base_path!r}" if base_path else "base config"
-        raise TuneSpecError(f"{what} with [settings]: {e}") from None
-    base = configio.replace_path(base, "output.record", 0)
+        base = sweep.load_base(base_path, settings, base_dir)
+    except sweep.SpecError as e:
+        raise TuneSpecError(str(e)) from None
     abs_base = None
     if base_path is not None:
         p = Path(base_path)
@@ -489,26 +480,13 @@ def save_state(path: Path, es_state, key, generation: int, best: dict) -> None:
     """CMA-ES state + key + generation to ``path`` (npz, no pickle), atomically."""
     from flax import serialization
 
-    from mjx_walk.sweep import _fsync_dir, _tmp_name
-
     arrays = {f"es/{k}": v for k, v in _flat(serialization.to_state_dict(es_state)).items()}
     arrays["key"] = np.asarray(key)
     arrays["generation"] = np.int64(generation)
     arrays["best_u"] = np.asarray(best["u"], np.float64)
     arrays["best_objective"] = np.float64(best["objective"])
     arrays["best_generation"] = np.int64(best["generation"])
-    tmp = _tmp_name(path)
-    try:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
+    write_atomic(path, lambda f: np.savez(f, **arrays))
 
 
 def load_state(path: Path, template):
@@ -583,19 +561,9 @@ HISTORY_COLS = ("generation", "best", "median", "mean", "worst", "best_so_far", 
 
 
 def _write_history(out: Path, hist: list[dict], gains: tuple[Gain, ...]) -> None:
-    from mjx_walk.sweep import _fsync_dir, _tmp_name
-
-    path = _history_path(out)
     cols = list(HISTORY_COLS) + [f"best_{g.name}" for g in gains]
-    tmp = _tmp_name(path)
-    with open(tmp, "w") as f:
-        f.write(",".join(cols) + "\n")
-        for h in hist:
-            f.write(",".join(_fmt(h.get(c)) for c in cols) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(out)
+    lines = [",".join(cols)] + [",".join(_fmt(h.get(c)) for c in cols) for h in hist]
+    write_text_atomic(_history_path(out), "\n".join(lines) + "\n")
 
 
 def _fmt(v) -> str:
@@ -636,23 +604,6 @@ def tuned_config_text(spec: TuneSpec, values: dict, out: Path, objective_value: 
     for g in spec.gains:
         lines.append(f"{g.field} = {float(values[g.name])!r}")
     return "\n".join(lines) + "\n"
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    from mjx_walk.sweep import _fsync_dir, _tmp_name
-
-    tmp = _tmp_name(path)
-    try:
-        with open(tmp, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
 
 
 def _generation_table(spec: TuneSpec, g: int, vals: dict, obj: dict, rows: list[dict], walkers):
@@ -796,7 +747,7 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
             save_state(out / STATE_FILE, state, key, g + 1, best)
             hist.append(row)
             _write_history(out, hist, spec.gains)
-            _write_text_atomic(out / "tuned.toml",
+            write_text_atomic(out / "tuned.toml",
                                tuned_config_text(spec, bvals, out, best["objective"], best["generation"]))
             ran.append(g)
             rep.line(f"generation {g + 1}/{spec.generations}: best {row['best']:.4g}  median "

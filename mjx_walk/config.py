@@ -49,6 +49,10 @@ class SimConfig:
     scan_unroll: int = 1  # lax.scan unroll of bench's physics-only loop (the engine's tick loop has a dynamic trip count)
     eulerdamp: bool = True  # euler only: False skips the implicit-damping factorisation per step
     self_collision: bool = True  # leg-leg contact pairs (calves, feet); False: feet touch only the floor
+    # Per-walker robot and ground variations (scenario.variation: friction, masses, slope) in the
+    # compiled program; off, the program is the one without them (a sweep or tune that varies
+    # scenario.variation.* turns it on by itself).
+    variations: bool = False
     # Precision of float32 matrix products (jax.default_matmul_precision). "default" lets XLA use
     # TF32 (10-bit mantissa) on Ampere/Hopper GPUs, a ~1e-3 relative error in every product of the
     # physics (Jacobians, mass matrix, Newton solve) and the controller; "highest" keeps float32.
@@ -108,6 +112,40 @@ class PushConfig:
 
 
 @dataclass(frozen=True)
+class VariationConfig:
+    """Per-walker changes to the robot and the ground, applied to each walker's MJX model (data of
+    one compiled program; needs ``sim.variations = true``): the robot builder makes the changed
+    robot on the host and the model fields it changes travel with the walker. The controller
+    keeps the nominal model: it is not told of the change (a robustness test, not a retuned
+    robot)."""
+
+    friction: float = -1.0  # foot-floor sliding friction (< 0: the robot's, robot.friction)
+    torso_mass_scale: float = 1.0  # torso (head included) mass and inertia times this
+    leg_mass_scale: float = 1.0  # thigh, calf and foot masses and inertias times this (both legs)
+    leg_length_scale: float = 1.0  # thigh and calf lengths times this (the walker starts with its soles on the floor)
+    slope: float = 0.0  # ground slope along the walking direction +Y, rad (> 0: uphill): gravity tilted in the floor's frame
+
+    def robot(self, r):
+        """The Table-1 robot these variations make of ``r`` (friction, masses, lengths)."""
+        legs = self.leg_mass_scale
+        return dataclasses.replace(
+            r, friction=self.friction if self.friction >= 0 else r.friction,
+            torso_mass=r.torso_mass * self.torso_mass_scale, thigh_mass=r.thigh_mass * legs,
+            calf_mass=r.calf_mass * legs, foot_mass=r.foot_mass * legs,
+            thigh_length=r.thigh_length * self.leg_length_scale,
+            calf_length=r.calf_length * self.leg_length_scale)
+
+    def validate(self) -> None:
+        """Refuse variations no robot could have."""
+        if not (self.friction < 0 or 0.05 <= self.friction <= 5.0):
+            raise ValueError(f"friction must be within [0.05, 5] (or < 0: the robot's), got {self.friction}")
+        _in("torso_mass_scale", self.torso_mass_scale, 0.2, 5.0)
+        _in("leg_mass_scale", self.leg_mass_scale, 0.2, 5.0)
+        _in("leg_length_scale", self.leg_length_scale, 0.7, 1.3)
+        _in("slope", self.slope, -0.35, 0.35, "rad (about 20 degrees)")
+
+
+@dataclass(frozen=True)
 class ScenarioConfig:
     """What the walkers are asked to do, and for how long."""
 
@@ -128,6 +166,7 @@ class ScenarioConfig:
     # so the first swing starts like a periodic one (ignored in planar mode), m/s.
     init_lateral_speed: float = 0.1
     push: PushConfig = field(default_factory=PushConfig)
+    variation: VariationConfig = field(default_factory=VariationConfig)
 
     def validate(self) -> None:
         """Refuse impossible durations, batch sizes, seeds, initial states and speed profiles."""
@@ -192,6 +231,9 @@ class Config:
         """Cross-section checks."""
         if self.output.record > self.scenario.walkers:
             raise ValueError("output.record cannot exceed scenario.walkers")
+        if self.scenario.variation != VariationConfig() and not self.sim.variations:
+            raise ValueError("scenario.variation is set but sim.variations is off: set "
+                             "sim.variations = true (the per-walker model is a separate program)")
 
 
 def load(path=None, overrides=()) -> Config:

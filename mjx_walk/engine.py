@@ -40,6 +40,14 @@ CHUNK_TICKS = 100  # ticks of the fixed-length inner scan; a run's last chunk ma
 DIVERGE_QVEL = 1e3  # |generalized velocity| (rad/s, m/s) past which a state counts as diverged
 
 
+# Model fields a scenario.variation may change (masses, inertias, lengths, friction and the
+# constants MuJoCo derives from them at qpos0); each walker carries its own copy when
+# sim.variations is on.
+VARIED_FIELDS = ("body_mass", "body_inertia", "body_ipos", "body_pos", "body_subtreemass",
+                 "body_invweight0", "dof_invweight0", "dof_M0", "geom_friction", "geom_pos",
+                 "geom_size", "geom_rbound", "geom_aabb", "actuator_acc0")
+
+
 def batch_bucket(n: int) -> int:
     """The batch size a run of ``n`` walkers is padded to: the next power of two."""
     return 1 << max(0, int(n) - 1).bit_length()
@@ -100,6 +108,10 @@ class WalkerParams:
     init_speed: jax.Array  # kick start: m/s
     init_lateral_speed: jax.Array  # m/s toward the first stance foot (-X)
     seed: jax.Array  # uint32
+    # scenario.variation (used only when sim.variations is on): the walker's own MJX model
+    var_model: dict  # model field -> the walker's values (VARIED_FIELDS; {} when off)
+    var_leg_length: jax.Array  # leg length scale (the start height follows it)
+    var_slope: jax.Array  # ground slope along +Y, rad
 
 
 @pytree
@@ -218,6 +230,8 @@ class Engine:
         self.substeps = cfg.sim.substeps
         self.segment_ticks = CHUNK_TICKS * max(1, int(round(SEGMENT_S / self.ctrl_dt / CHUNK_TICKS)))
         self.planar = cfg.sim.planar
+        self.variations = cfg.sim.variations
+        self._var_cache = {}
         self._segment_cache = {}
         self._compiled = {}
         self.compile_count = 0  # segment programs prepared so far (one per batch shape)
@@ -247,7 +261,17 @@ class Engine:
             start_stand=f32(sc.start == "stand"), start_stance=f32(sc.start_stance),
             init_lateral_speed=f32(sc.init_lateral_speed),
             seed=np.uint32(sc.seed + walker),
+            var_model=self._varied_fields(sc.variation) if self.variations else {},
+            var_leg_length=f32(sc.variation.leg_length_scale), var_slope=f32(sc.variation.slope),
         )
+
+    def _varied_fields(self, var) -> dict:
+        """The model fields of the robot ``var`` makes (built on the host, cached per variation)."""
+        key = dataclasses.astuple(dataclasses.replace(var, slope=0.0))
+        if key not in self._var_cache:
+            m = robot.build_model(var.robot(self.cfg.robot), self.cfg.sim.physics())
+            self._var_cache[key] = {f: np.asarray(getattr(m, f), np.float32) for f in VARIED_FIELDS}
+        return self._var_cache[key]
 
     @staticmethod
     def stack(params: Sequence[WalkerParams]) -> WalkerParams:
@@ -286,6 +310,9 @@ class Engine:
         foot_pitch = jnp.stack([0.0, -phi])  # toe up > 0
         qpos = qpos.at[knee].set(k).at[hip_p].set(hip_pitch).at[ank_p].set(foot_pitch + k - hip_pitch)
         qpos = qpos.at[lay["qpos_z"]].add(-((l1 + l2) - r * jnp.cos(a_lead)))
+        # scenario.variation: legs of another length stand as much higher (the hip-ankle line
+        # scales with both segments; the controller's own geometry stays nominal)
+        qpos = qpos.at[lay["qpos_z"]].add((p.var_leg_length - 1.0) * r * jnp.cos(a_lead))
         key = jax.random.PRNGKey(p.seed)
         noise = jax.random.normal(key, (len(idx.joint_qadr),)) * p.init_noise
         qpos = qpos.at[jnp.asarray(idx.joint_qadr)].add(noise)
@@ -325,6 +352,16 @@ class Engine:
             jnp.where(in_push, p.push_f, 0.0))
         return s, out, cst, v_t, ctrl, xfrc
 
+    def walker_model(self, p: WalkerParams) -> mjx.Model:
+        """The walker's own MJX model under ``scenario.variation`` (sim.variations on): foot-floor
+        friction, torso and leg masses and inertias scaled, gravity tilted by the slope. Off: the
+        shared model, unchanged."""
+        if not self.variations:
+            return self.mx
+        g = float(np.linalg.norm(self.mj_model.opt.gravity))
+        gravity = jnp.stack([0.0, -g * jnp.sin(p.var_slope), -g * jnp.cos(p.var_slope)])
+        return self.mx.replace(**p.var_model, opt=self.mx.opt.replace(gravity=gravity))
+
     def fallen(self, s: Sensors):
         """The fall test: torso mass centre low or torso tilted past 60 degrees."""
         return (s.torso_com[2] < 0.55 * self.idx.leg_length + 0.25) | (s.torso_R[2, 2] < 0.5)
@@ -334,8 +371,9 @@ class Engine:
         alive = ~ws.acc.fell & ~ws.acc.diverged
         s, out, cst, v_t, ctrl, xfrc = self.control(p, ws.ctrl, ws.data, t, alive)
         d = ws.data.replace(ctrl=ctrl, xfrc_applied=xfrc)
+        mx = self.walker_model(p)
         for _ in range(self.substeps):
-            d = mjx.step(self.mx, d)
+            d = mjx.step(mx, d)
         # Divergence: a physics state that went non-finite (or past any physical speed) is not
         # kept; the walker's data stay frozen at its last good state from then on, its torques are
         # zero and its metrics withheld. (Its controller memory is not frozen: the same select on

@@ -363,10 +363,21 @@ def _hashable(v):
     return tuple(_hashable(x) for x in v) if isinstance(v, (list, tuple)) else v
 
 
-def load_base(base_path: str | None, settings: dict, base_dir=None) -> Config:
+VARIATION = "scenario.variation."  # per-walker robot/ground changes: need sim.variations
+
+
+def uses_variations(names) -> bool:
+    """Whether any of these dotted names is a ``scenario.variation`` setting."""
+    return any(isinstance(n, str) and n.startswith(VARIATION) for n in names)
+
+
+def load_base(base_path: str | None, settings: dict, base_dir=None, variations: bool = False) -> Config:
     """A spec's base config with its ``[settings]`` (dotted names, derived ones included) and no
-    recording; raises :class:`SpecError` naming the base and the setting."""
+    recording; ``variations`` (or a ``scenario.variation`` setting) turns ``sim.variations`` on.
+    Raises :class:`SpecError` naming the base and the setting."""
     settings = _flatten(settings)
+    if (variations or uses_variations(settings)) and "sim.variations" not in settings:
+        settings = {"sim.variations": True, **settings}
     real = {k: v for k, v in settings.items() if k not in PSEUDO}
     derived = {k: v for k, v in settings.items() if k in PSEUDO}
     overrides = [f"{k}={_toml_literal(v, k)}" for k, v in real.items()]
@@ -421,14 +432,14 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
     settings = raw.get("settings", {})
     if not isinstance(settings, dict):
         raise SpecError("[settings] must be a table")
-    base = load_base(base_path, settings, base_dir)
-
     # Axes: each value validated alone against the base (names the axis), then the grid.
     axes_raw = raw.get("axis", [])
     if isinstance(axes_raw, dict):
         axes_raw = [axes_raw]
     if not isinstance(axes_raw, list):
         raise SpecError("axis must be an array of tables ([[axis]])")
+    base = load_base(base_path, settings, base_dir, variations=uses_variations(
+        ax.get("name") for ax in axes_raw if isinstance(ax, dict)))
     # First the axes' names, kinds and sizes: the sweep's size is known before any value is made.
     heads: list[tuple[str, str, str, dict]] = []
     for i, ax in enumerate(axes_raw):

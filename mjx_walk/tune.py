@@ -290,8 +290,12 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     settings = raw.get("settings", {})
     if not isinstance(settings, dict):
         raise TuneSpecError("[settings] must be a table")
+    craw = raw.get("case", [{}])
+    case_names = [k for c in (craw if isinstance(craw, list) else []) if isinstance(c, dict)
+                  for t in ("set", "random") if isinstance(c.get(t), dict)
+                  for k in sweep._flatten(c[t])]
     try:
-        base = sweep.load_base(base_path, settings, base_dir)
+        base = sweep.load_base(base_path, settings, base_dir, variations=sweep.uses_variations(case_names))
     except sweep.SpecError as e:
         raise TuneSpecError(str(e)) from None
     abs_base = None
@@ -307,7 +311,6 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise TuneSpecError(f"gain {dup[0]!r} is listed twice")
-    craw = raw.get("case", [{}])
     if not isinstance(craw, list) or not craw:
         raise TuneSpecError("[[case]] must be a list of tables (default: one case, the base config)")
     cases = tuple(_case(i, c, base) for i, c in enumerate(craw))

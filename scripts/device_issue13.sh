@@ -5,7 +5,8 @@
 # .whl by the commands in docs/tune.md):
 #   DL=560 OUT=$OUT bash scripts/device_issue13.sh [stage ...]
 # stages:
-#   tune         mjx-walk tune sweeps/tune_speed_range.toml (1024 walkers x 20 s a generation)
+#   tune         mjx-walk tune sweeps/tune_speed_range.toml (1024 walkers x 20 s a generation), stopped
+#                by SIGINT after TUNE_S seconds (default 400; the finished generations are kept)
 #   range        sweeps/speed_range.toml (paper.toml) and sweeps/speed_range_tuned.toml
 #   push         sweeps/push.toml and sweeps/push_tuned.toml
 #   kvf          sweeps/kvf_speed.toml
@@ -36,7 +37,7 @@ for st in ${*:-tune range}; do
   stamp "start $st"
   case $st in
     tune)
-      timeout -s INT $(tmo 540) python3 -m mjx_walk tune sweeps/tune_speed_range.toml --out "$OUT/tune_speed" \
+      timeout -s INT $(tmo ${TUNE_S:-400}) python3 -m mjx_walk tune sweeps/tune_speed_range.toml --out "$OUT/tune_speed" \
         > "$OUT/tune_speed.log" 2>&1
       tail -25 "$OUT/tune_speed.log" | tee -a "$OUT/stages.log"
       use_tuned "$OUT/tune_speed/tuned.toml" ;;

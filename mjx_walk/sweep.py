@@ -391,8 +391,10 @@ def load_base(base_path: str | None, settings: dict, base_dir=None, variations: 
     return configio.replace_path(base, "output.record", 0)
 
 
-def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str | None = None) -> Spec:
-    """Parse and validate a sweep spec (raises :class:`SpecError`)."""
+def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str | None = None,
+               base: str | None = None) -> Spec:
+    """Parse and validate a sweep spec (raises :class:`SpecError`). ``base``: a config path that
+    replaces the spec's ``base`` (absolute, or relative to the working directory)."""
     where0 = path or "spec"
     try:
         raw = tomllib.loads(text)
@@ -429,6 +431,8 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
     base_path = raw.get("base")
     if base_path is not None and not isinstance(base_path, str):
         raise SpecError(f"base must be a path string, got {base_path!r}")
+    if base is not None:  # --base: the same sweep around another config
+        base_path, base_dir = str(Path(base).resolve()), None
     settings = raw.get("settings", {})
     if not isinstance(settings, dict):
         raise SpecError("[settings] must be a table")
@@ -518,8 +522,9 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
                 points=points, point_cfgs=point_cfgs)
 
 
-def load_spec(path: str | os.PathLike) -> Spec:
-    """Read a spec file; ``base`` is relative to the spec file's folder."""
+def load_spec(path: str | os.PathLike, base: str | None = None) -> Spec:
+    """Read a spec file; its ``base`` is relative to the spec file's folder (``base``: another
+    config instead, see :func:`parse_spec`)."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -528,7 +533,7 @@ def load_spec(path: str | os.PathLike) -> Spec:
     except UnicodeDecodeError as e:
         raise SpecError(f"{p}: not UTF-8 text (byte {e.start}); a sweep spec is TOML, which is "
                         "UTF-8 (binary file, or saved as UTF-16?)") from None
-    return parse_spec(text, base_dir=p.parent, path=str(p))
+    return parse_spec(text, base_dir=p.parent, path=str(p), base=base)
 
 
 # --------------------------------------------------------------------------- files

@@ -25,6 +25,9 @@ def register(sub) -> None:
     s.add_argument("--devices", type=inputs.devices, default=None, metavar="N|all",
                    help="shard each chunk's walkers over the first N local devices (default: "
                         "one; a chunk is padded to a multiple of N)")
+    s.add_argument("--base", metavar="CONFIG",
+                   help="run the spec around this config instead of its own base (e.g. the same "
+                        "robustness map for configs/paper.toml and a tuned config)")
     s.add_argument("--resume", action="store_true",
                    help="continue the sweep already in DIR (refused if DIR holds none)")
     s.add_argument("--dry-run", action="store_true",
@@ -50,7 +53,9 @@ def cmd_sweep(a) -> int:
         print("mjx-walk sweep: --batch must be >= 1", file=sys.stderr)
         return 2
     try:
-        spec = sweep.load_spec(a.spec)
+        if a.base is not None and not os.path.isfile(a.base):
+            raise sweep.SpecError(f"--base: config file not found: {a.base}")
+        spec = sweep.load_spec(a.spec, base=a.base)
     except sweep.SpecError as e:
         print(f"mjx-walk sweep: spec error: {e}", file=sys.stderr)
         return 2
@@ -112,6 +117,8 @@ def _resume_hint(a) -> tuple[int, str]:
     cmd = ["mjx-walk", "sweep", a.spec, "--out", a.out, "--resume"]
     if a.batch is not None:
         cmd += ["--batch", str(a.batch)]
+    if getattr(a, "base", None) is not None:
+        cmd += ["--base", a.base]
     if getattr(a, "devices", None) is not None:
         cmd += ["--devices", str(a.devices)]
     return kept, shlex.join(cmd)

@@ -475,3 +475,16 @@ def test_a_full_disk_mid_sweep_keeps_the_finished_chunks(eng, tmp_path, capsys, 
     monkeypatch.setattr(pq, "write_table", real)
     res = sweep.run_sweep(sweep.load_spec(spec), out, resume=True, engine=eng)
     assert res.skipped == [0] and res.ran == [1, 2]
+
+
+def test_base_override_runs_the_spec_around_another_config(tmp_path, capsys):
+    text = (ROOT / "sweeps/robust_slope.toml").read_text()
+    own = parse_spec(text, base_dir=ROOT / "sweeps")
+    other = sweep.load_spec(ROOT / "sweeps/robust_slope.toml", base=str(ROOT / "configs/paper_2ms.toml"))
+    assert own.base.sim.timestep == 0.001 and other.base.sim.timestep == 0.002
+    assert other.base.scenario.duration == own.base.scenario.duration == 30.0  # [settings] still apply
+    assert own.base.sim.variations and other.base.sim.variations
+    assert own.digest() != other.digest()
+    rc = cli.main(["sweep", str(ROOT / "sweeps/robust_slope.toml"), "--out", str(tmp_path / "o"),
+                   "--base", str(tmp_path / "nope.toml"), "--dry-run"])
+    assert rc == 2 and "--base: config file not found" in capsys.readouterr().err

@@ -8,6 +8,7 @@ import os
 import sys
 
 from mjx_walk import inputs
+from mjx_walk.errors import UserError
 
 
 def xla_gpu_defaults() -> str:
@@ -17,7 +18,7 @@ def xla_gpu_defaults() -> str:
     return runtime.xla_gpu_defaults()
 
 
-class UsageError(Exception):
+class UsageError(UserError):
     """Bad input from the user: printed without a traceback, exit status 2."""
 
 
@@ -296,7 +297,7 @@ def main(argv=None) -> int:
         return 2
     try:
         return a.func(a)
-    except (UsageError, inputs.InputError) as e:
+    except UserError as e:  # every error the user can fix (mjx_walk.errors): one line, status 2
         print(f"mjx-walk: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -14,6 +14,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any, Literal
 
+from mjx_walk.errors import UserError
+
 __all__ = [
     "ConfigError",
     "load_config",
@@ -30,7 +32,7 @@ __all__ = [
 EXTENDS_KEY = "extends"
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """Invalid configuration; carries .key (dotted name, or None) and a human message."""
 
     def __init__(self, message: str, key: str | None = None):

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+
 from mjx_walk.runtime import quiet_stdout
 
 with quiet_stdout():  # "Failed to import warp": not needed, MJX's JAX implementation is used
@@ -29,6 +30,7 @@ from mjx_walk.tree import pytree
 
 from mjx_walk import aot, metrics, robot, xla_cpu
 from mjx_walk.config import Config
+from mjx_walk.errors import UserError
 from mjx_walk.control.controller import ControlOutput, control_step
 from mjx_walk.control.params import ControllerConfig, to_params
 from mjx_walk.control.state import SSP_HEEL, SSP_TOE, STAND, ControllerState, initial_state
@@ -53,7 +55,7 @@ def batch_bucket(n: int) -> int:
     return 1 << max(0, int(n) - 1).bit_length()
 
 
-class DeviceError(ValueError):
+class DeviceError(UserError, ValueError):
     """A device count the process cannot serve (``Engine(devices=N)``); one line, exit 2 at the CLI."""
 
 

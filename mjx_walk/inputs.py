@@ -15,13 +15,15 @@ import os
 import time
 from pathlib import Path
 
+from mjx_walk.errors import UserError
+
 # What `mjx-walk run` writes into its folder: an existing folder holding any of these holds the
 # results of an earlier run.
 RUN_FILES = ("metrics.json", "trajectory.npz")
 FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "jpg", "jpeg", "eps", "ps", "tif", "tiff", "webp")
 
 
-class InputError(ValueError):
+class InputError(UserError, ValueError):
     """A bad command-line input: the CLI prints it as one line and exits with status 2."""
 
 

@@ -32,13 +32,15 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_walk.errors import UserError
+
 LIP_PHASE = 2  # mjx_walk.control.state.LIP
 NEEDED = ("t", "qpos", "qvel", "out.ctrl", "out.f_des", "step", "phase", "stance", "foot_force")
 LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 SIDES = ("left", "right")
 
 
-class LedgerError(ValueError):
+class LedgerError(UserError, ValueError):
     """A trajectory the ledger cannot balance (fields missing, frames too sparse)."""
 
 

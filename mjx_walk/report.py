@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import difflib
 import json
 import math
 from collections.abc import Mapping
@@ -16,8 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from mjx_walk.errors import UserError, did_you_mean
 
-class ReportError(ValueError):
+
+class ReportError(UserError, ValueError):
     """A report that cannot be drawn (missing directory, unknown axis...)."""
 
 
@@ -285,9 +286,7 @@ def _columns(table) -> dict:
 def _check_axis(name: str, axes: list[str], flag: str) -> str:
     if name in axes:
         return name
-    hint = difflib.get_close_matches(name, axes, n=1)
-    extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-    raise ReportError(f"{flag} {name!r} is not a swept axis of this sweep{extra}; axes: "
+    raise ReportError(f"{flag} {name!r} is not a swept axis of this sweep{did_you_mean(name, axes)}; axes: "
                       + (", ".join(axes) or "none"))
 
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from mjx_walk import configio
 from mjx_walk.atomic import fsync_dir, json_safe, tmp_name, write_atomic, write_json_atomic  # noqa: F401  (re-exported)
+from mjx_walk.errors import UserError, did_you_mean
 from mjx_walk.provenance import git_revision, versions  # noqa: F401  (re-exported)
 from mjx_walk.config import SEED_MAX, Config
 
@@ -71,11 +72,11 @@ _TOP_KEYS = ("base", "name", "description", "seed", "replicas", "batch", "settin
 _SWEEP_KEYS = ("name", "description", "seed", "replicas", "batch")
 
 
-class SpecError(ValueError):
+class SpecError(UserError, ValueError):
     """A sweep spec that cannot run (message names the key or axis)."""
 
 
-class SweepError(RuntimeError):
+class SweepError(UserError, RuntimeError):
     """A sweep that refuses to run into its output directory (changed spec, lock, ...)."""
 
 
@@ -214,13 +215,13 @@ def _flatten(d: dict, prefix: str = "") -> dict:
 
 def _suggest(name: str) -> str:
     names = configio.field_names(Config) + list(PSEUDO)
-    hint = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+    hint = did_you_mean(name, names)
     if not hint:  # a close leaf name anywhere (e.g. "k_1" -> controller.k1)
         leaf = name.rsplit(".", 1)[-1]
         by_leaf = {n.rsplit(".", 1)[-1]: n for n in reversed(names)}
         m = difflib.get_close_matches(leaf, list(by_leaf), n=1, cutoff=0.6)
-        hint = [by_leaf[m[0]]] if m else []
-    return f" (did you mean {hint[0]!r}?)" if hint else ""
+        hint = f" (did you mean {by_leaf[m[0]]!r}?)" if m else ""
+    return hint
 
 
 def check_axis_name(name: Any, where: str) -> str:
@@ -404,9 +405,7 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
         raise SpecError(f"{where0}: a tune spec ([tune], [[gain]]); run it with mjx-walk tune")
     for k in raw:
         if k not in _TOP_KEYS:
-            hint = difflib.get_close_matches(k, _TOP_KEYS, n=1)
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise SpecError(f"{where0}: unknown top-level key {k!r}{extra}; expected one of "
+            raise SpecError(f"{where0}: unknown top-level key {k!r}{did_you_mean(k, _TOP_KEYS)}; expected one of "
                             + ", ".join(_TOP_KEYS))
     sw = raw.get("sweep", {})
     if not isinstance(sw, dict):
@@ -454,9 +453,7 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
         where = f"axis {name!r}"
         for k in ax:
             if k != "name" and k not in _GENERATORS:
-                hint = difflib.get_close_matches(k, _GENERATORS, n=1)
-                extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-                raise SpecError(f"{where}: unknown key {k!r}{extra}; expected name and one of "
+                raise SpecError(f"{where}: unknown key {k!r}{did_you_mean(k, _GENERATORS)}; expected name and one of "
                                 + ", ".join(_GENERATORS))
         if name in [h[0] for h in heads]:
             raise SpecError(f"{where}: the same parameter is swept twice")

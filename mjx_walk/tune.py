@@ -25,7 +25,6 @@ generation's batch (walkers, seeds, layout) is a function of the spec and the ge
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import hashlib
 import json
 import math
@@ -41,6 +40,7 @@ from mjx_walk import configio
 from mjx_walk.atomic import write_atomic, write_text_atomic
 from mjx_walk.config import SEED_MAX, Config
 from mjx_walk.control.params import ControllerConfig
+from mjx_walk.errors import UserError, did_you_mean
 
 FORMAT = "mjx_walk.tune/1"
 J_FALL = 10.0  # objective floor of a candidate that loses a walker
@@ -56,11 +56,11 @@ STATE_FILE = "state.npz"
 MANIFEST = "tune.json"
 
 
-class TuneSpecError(ValueError):
+class TuneSpecError(UserError, ValueError):
     """A tune spec that cannot run (the message names the key)."""
 
 
-class TuneError(RuntimeError):
+class TuneError(UserError, RuntimeError):
     """A tune that refuses to run into its output directory (another spec, nothing to resume)."""
 
 
@@ -163,9 +163,8 @@ def _keys(where: str, d: Any, allowed: tuple[str, ...]) -> dict:
         raise TuneSpecError(f"{where} must be a table")
     for k in d:
         if k not in allowed:
-            hint = difflib.get_close_matches(k, allowed, n=1)
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise TuneSpecError(f"{where}: unknown key {k!r}{extra}; expected one of " + ", ".join(allowed))
+            raise TuneSpecError(f"{where}: unknown key {k!r}{did_you_mean(k, allowed)}; expected one of "
+                                + ", ".join(allowed))
     return d
 
 
@@ -180,8 +179,7 @@ def _gain(i: int, raw: Any, base: Config) -> Gain:
     field = name.split(".", 1)[1] if name.startswith("controller.") else None
     if field not in fields:
         cands = [f"controller.{f}" for f in fields]
-        hint = difflib.get_close_matches(name if "." in name else f"controller.{name}", cands, n=1)
-        extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+        extra = did_you_mean(name if "." in name else f"controller.{name}", cands)
         raise TuneSpecError(f"{where}: not a controller gain{extra}; only controller.* fields are "
                             "traced data (robot and sim settings change the compiled model)")
     for k in ("min", "max"):

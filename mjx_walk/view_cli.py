@@ -34,12 +34,13 @@ import sys
 import time
 
 from mjx_walk import inputs
+from mjx_walk.errors import UserError
 
 DEFAULT_CONNECT = "rerun+http://127.0.0.1:9876/proxy"
 MANIFEST = "manifest.json"
 
 
-class ViewError(Exception):
+class ViewError(UserError):
     """A user-facing error of ``mjx-walk view`` (printed, exit code 2)."""
 
 

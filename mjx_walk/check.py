@@ -359,7 +359,7 @@ class CReference:
         d = _initial_mjdata(eng, ws0)
         cst = ws0.ctrl
         fell = False
-        n = max(1, int(round(duration / eng.ctrl_dt)))
+        n = eng.cfg.sim.ticks(duration)
         bodies = np.array([eng.idx.pelvis, eng.idx.torso, eng.idx.foot[0], eng.idx.foot[1]])
         rec = {k: [] for k in ("t", "bodies", "phase", "v_torso", "heel_force", "toe_force", "qpos")}
         t0 = time.perf_counter()

@@ -80,6 +80,10 @@ class SimConfig:
         if len(self.contact_solref) != 2 or self.contact_solref[0] <= 0:
             raise ValueError("contact_solref must be [timeconst > 0, dampratio]")
 
+    def ticks(self, duration: float) -> int:
+        """Control ticks in ``duration`` seconds (at least one): the one rounding rule."""
+        return max(1, int(round(duration / self.control_dt)))
+
     @property
     def substeps(self) -> int:
         """Physics steps per control tick."""
@@ -241,8 +245,3 @@ def load(path=None, overrides=()) -> Config:
     from mjx_walk import configio
 
     return configio.load_config(Config, path, overrides)
-
-
-def replace(cfg: Config, **sections) -> Config:
-    """Shallow replace of whole sections."""
-    return dataclasses.replace(cfg, **sections)

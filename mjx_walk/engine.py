@@ -553,7 +553,7 @@ class Engine:
                 lambda x: jnp.concatenate([x, jnp.broadcast_to(x[:1], (n_pad - n_walkers,) + x.shape[1:])]),
                 params)
         rec = min(batch_bucket(record), n_pad) if record else 0
-        n_ticks = max(1, int(round(duration / self.ctrl_dt)))
+        n_ticks = self.cfg.sim.ticks(duration)
         decim = max(1, int(round(1.0 / (record_hz * self.ctrl_dt)))) if record else 1
         t0 = time.perf_counter()
         params = self.shard(params)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from mjx_walk.control.frames import G
 from mjx_walk.tree import pytree
 
 
@@ -187,7 +189,7 @@ def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float
             "cap_activations": int(a.cap_count[i]),
             "unload_ticks": int(a.unload_ticks[i]),
             "unload_longest_s": float(a.unload_max_run[i] * dt),
-            "cost_of_transport": float(a.energy[i] / (total_mass * 9.81 * dist)) if dist > 0.05 else float("nan"),
+            "cost_of_transport": float(a.energy[i] / (total_mass * G * dist)) if dist > 0.05 else float("nan"),
             "pushes": npush,
             "push_end_tar": int(a.pushes[i][0]),
             "push_end_liftoff": int(a.pushes[i][1]),

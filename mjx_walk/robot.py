@@ -290,19 +290,6 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
                           ctrlrange=[-limits[key], limits[key]],
                           ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE, gear=[1, 0, 0, 0, 0, 0])
 
-    # Sensors a real robot has: IMU on the torso, joint encoders (heel/toe forces are read from
-    # the contact solver by ``mjx_walk.sensors``; MuJoCo's touch sensor is slow under MJX).
-    spec.add_sensor(name="torso_quat", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
-    spec.add_sensor(name="torso_gyro", type=mujoco.mjtSensor.mjSENS_GYRO,
-                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
-    for name in joint_names():
-        spec.add_sensor(name=f"{name}_pos", type=mujoco.mjtSensor.mjSENS_JOINTPOS,
-                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
-    for name in joint_names():
-        spec.add_sensor(name=f"{name}_vel", type=mujoco.mjtSensor.mjSENS_JOINTVEL,
-                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
-
     # Side camera on the robot's right (+X), looking at -X, image-right = walking direction.
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], float).ravel())

@@ -692,7 +692,7 @@ def new_manifest(spec: Spec, batch: int, digest: str | None = None, git: dict | 
         "base_config": configio.to_dict(spec.base), "axes": spec.axis_names,
         "walkers": n, "points": len(spec.points), "replicas": spec.replicas,
         "chunk_size": batch, "chunks": math.ceil(n / batch), "duration_s": spec.duration,
-        "ticks": max(1, int(round(spec.duration / spec.base.sim.control_dt))),
+        "ticks": spec.base.sim.ticks(spec.duration),
         "versions": versions(), "git": git if git is not None else git_revision(),
         "device": [str(d) for d in jax.devices()], "platform": jax.devices()[0].platform,
         "chunk_timings": {}, "sessions": [],

@@ -7,8 +7,9 @@
 # stages:
 #   tune         mjx-walk tune sweeps/tune_speed_range.toml (1024 walkers x 20 s a generation), stopped
 #                by SIGINT after TUNE_S seconds (default 400; the finished generations are kept)
-#   range        sweeps/speed_range.toml (paper.toml) and sweeps/speed_range_tuned.toml
-#   push         sweeps/push.toml and sweeps/push_tuned.toml
+#   range        sweeps/speed_range.toml for paper.toml and (--base) configs/tuned.toml
+#   push         sweeps/push.toml, the same two
+#   robust       sweeps/robust_*.toml (friction, masses, leg length, slope), the same two
 #   kvf          sweeps/kvf_speed.toml
 # configs/tuned.toml: taken from $OUT/tune_speed/tuned.toml when the tune ran in this call, else
 # from $TUNED (a tuned.toml brought back from an earlier call) or the committed file.
@@ -41,15 +42,16 @@ for st in ${*:-tune range}; do
         > "$OUT/tune_speed.log" 2>&1
       tail -25 "$OUT/tune_speed.log" | tee -a "$OUT/stages.log"
       use_tuned "$OUT/tune_speed/tuned.toml" ;;
-    range)
-      for s in speed_range speed_range_tuned; do
-        timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/$s.toml --out "$OUT/$s" --quiet > "$OUT/$s.log" 2>&1
-        tail -2 "$OUT/$s.log" | tee -a "$OUT/stages.log"
-      done ;;
-    push)
-      for s in push push_tuned; do
-        timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/$s.toml --out "$OUT/$s" --quiet > "$OUT/$s.log" 2>&1
-        tail -2 "$OUT/$s.log" | tee -a "$OUT/stages.log"
+    range|push|robust)
+      case $st in range) specs=speed_range ;; push) specs=push ;;
+        robust) specs="robust_friction robust_torso_mass robust_leg_mass robust_leg_length robust_slope" ;; esac
+      for s in $specs; do
+        for which in paper tuned; do
+          base=(); [[ $which == tuned ]] && { [[ -f configs/tuned.toml ]] || continue; base=(--base configs/tuned.toml); }
+          timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/$s.toml "${base[@]}" --out "$OUT/${s}_$which" \
+            --quiet > "$OUT/${s}_$which.log" 2>&1
+          tail -2 "$OUT/${s}_$which.log" | tee -a "$OUT/stages.log"
+        done
       done ;;
     kvf)
       timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/kvf_speed.toml --out "$OUT/kvf_speed" --quiet > "$OUT/kvf_speed.log" 2>&1

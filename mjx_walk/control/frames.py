@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+G = 9.81  # gravitational acceleration, m/s^2: MuJoCo's default, which the robot model keeps (the one definition)
+
 
 def euler_zmyx_matrix(alpha, beta, gamma):
     """Orientation from Euler angles z -> (-y) -> x, eq. (10) (rad -> 3x3)."""

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from mjx_walk.control.frames import angle_axis_error_world, axes_inverse_map
+from mjx_walk.control.frames import G, angle_axis_error_world, axes_inverse_map
 
-GRAVITY = jnp.array([0.0, 0.0, -9.81])  # g in the PCS, m/s^2
+GRAVITY = jnp.array([0.0, 0.0, -G])  # g in the PCS, m/s^2
 
 
 def tracking_torque(r_actual, r_desired, omega, kp, kd):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-G = 9.81  # m/s^2
+from mjx_walk.control.frames import G
 
 
 def push_force_update(f_prev, e1, e2, k1, k2):

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-G = 9.81
+from mjx_walk.control.frames import G
 
 
 def tar(torso_com, heel):

@@ -35,7 +35,6 @@ import json
 import os
 import pickle
 import re
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -44,6 +43,7 @@ import jax
 import jax.monitoring
 from jax.experimental import serialize_executable
 
+from mjx_walk.atomic import write_atomic
 from mjx_walk.provenance import versions
 
 _DIR: str | None = None
@@ -299,15 +299,9 @@ def compile_cached(fn: Callable, args: tuple, static: Any) -> tuple[Callable, st
         return compiled, "unsigned"
     side = {"parts": parts(static), "hmac": hmac.new(secret, payload, hashlib.sha256).hexdigest()}
     for data, dest in ((json.dumps(side).encode(), path[:-4] + ".json"), (payload, path)):
-        tmp = None
         try:
-            fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-            os.replace(tmp, dest)
+            write_atomic(dest, lambda f, data=data: f.write(data))
         except OSError:  # a read-only or full store: the program still runs, from memory
-            if tmp and os.path.exists(tmp):
-                os.unlink(tmp)
             return compiled, "unstored"
     with contextlib.suppress(OSError):
         trim(d)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -24,17 +23,10 @@ from mjx_walk import inputs
 
 
 def _versions() -> dict:
-    import jax
-    import mujoco
+    from mjx_walk.provenance import versions
 
-    try:
-        from importlib.metadata import version
-
-        mjx_v = version("mujoco-mjx")
-    except Exception:  # pragma: no cover
-        mjx_v = "?"
-    return {"mujoco": mujoco.__version__, "mujoco-mjx": mjx_v, "jax": jax.__version__,
-            "python": platform.python_version()}
+    v = versions()  # the one source of versions
+    return {"mujoco": v["mujoco"], "mujoco-mjx": v["mjx"] or "?", "jax": v["jax"], "python": v["python"]}
 
 
 def _device() -> str:
@@ -335,19 +327,10 @@ def format_rows(rows: list[dict]) -> str:
             ("stock_physics_rate", "stock M/s", "{:.3f}"), ("cpu_peer_rate", "cpu M/s", "{:.3f}"),
             ("ratio_walker_cpu", "walker/cpu", "{:.1f}"), ("walker_compile_s", "jit s", "{:.1f}"),
             ("program_bytes_per_walker", "B/walker", "{:.0f}")]
-    head = "  ".join(f"{h:>12}" for _, h, _ in cols)
-    out = [head]
-    for r in rows:
-        cells = []
-        for k, _, f in cols:
-            v = r.get(k)
-            if v is None:
-                cells.append(f"{'-':>12}")
-            else:
-                v = v / 1e6 if k.endswith("rate") else v
-                cells.append(f"{f.format(v):>12}")
-        out.append("  ".join(cells))
-    return "\n".join(out)
+    from mjx_walk.tables import format_table
+
+    return format_table(rows, [(k, h, (lambda v, f=f, k=k: f.format(v / 1e6 if k.endswith("rate") else v)))
+                               for k, h, f in cols], min_width=12, rule=False)
 
 
 def markdown_rows(rows: list[dict], cmd: str) -> str:
@@ -449,10 +432,9 @@ def cmd_bench(a) -> int:
     if a.append:
         cmd = "mjx-walk bench " + " ".join(sys.argv[2:])
         old = open(a.append).read() if os.path.exists(a.append) else ""
-        tmp = f"{a.append}.tmp-{os.getpid()}"
-        with open(tmp, "w") as f:  # then rename: the file is never left half-written
-            f.write(insert_rows(old, markdown_rows(rows, cmd)))
-        os.replace(tmp, a.append)
+        from mjx_walk.atomic import write_text_atomic
+
+        write_text_atomic(a.append, insert_rows(old, markdown_rows(rows, cmd)))  # never half-written
         print(f"appended {len(rows)} row(s) to {a.append}")
     return 0
 

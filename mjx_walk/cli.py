@@ -32,22 +32,10 @@ def _load_config(path, sets):
 
 
 def format_table(rows: list[dict], cols: list[str]) -> str:
-    """Plain-text table of selected columns."""
-    def fmt(v):
-        if v is None or (isinstance(v, float) and v != v):  # not computed or withheld (JSON null)
-            return "-"
-        if isinstance(v, bool):
-            return "yes" if v else "no"
-        if isinstance(v, float):
-            return f"{v:.3f}" if abs(v) < 1e4 else f"{v:.3g}"
-        return str(v)
+    """The run summary's table (three decimals; mjx_walk.tables)."""
+    from mjx_walk.tables import format_table as table
 
-    cells = [[fmt(r.get(c, "")) for c in cols] for r in rows]
-    widths = [max(len(c), *(len(x[i]) for x in cells)) for i, c in enumerate(cols)]
-    line = "  ".join(c.rjust(w) for c, w in zip(cols, widths))
-    out = [line, "-" * len(line)]
-    out += ["  ".join(x.rjust(w) for x, w in zip(row, widths)) for row in cells]
-    return "\n".join(out)
+    return table(rows, cols, float_fmt=lambda v: f"{v:.3f}" if abs(v) < 1e4 else f"{v:.3g}")
 
 
 SUMMARY_COLS = ["walker", "fell", "t_fall", "distance", "steps", "speed_err_mean", "speed_err_max", "speed_err_rms",

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_walk.errors import UserError, did_you_mean
+from mjx_walk.tables import format_table  # noqa: F401  (the ranked table; re-exported)
 
 
 class ReportError(UserError, ValueError):
@@ -117,20 +118,6 @@ def rank_points(cols: dict, axes: list[str]) -> list[dict]:
     return out
 
 
-def format_table(rows: list[dict], cols: list[str]) -> str:
-    """Plain-text table."""
-    def fmt(v):
-        if isinstance(v, bool):
-            return "yes" if v else "no"
-        if isinstance(v, float):
-            return "-" if math.isnan(v) else f"{v:.4g}"
-        return str(v)
-
-    cells = [[fmt(r.get(c, "")) for c in cols] for r in rows]
-    widths = [max(len(c), *(len(x[i]) for x in cells)) if cells else len(c) for i, c in enumerate(cols)]
-    line = "  ".join(c.rjust(w) for c, w in zip(cols, widths))
-    return "\n".join([line, "-" * len(line)] + ["  ".join(x.rjust(w) for x, w in zip(row, widths))
-                                                for row in cells])
 
 
 # --------------------------------------------------------------------------- plots

@@ -201,6 +201,10 @@ class ScenarioConfig:
             _in("speed_profile time", k[0], -MAX_DURATION, MAX_DURATION, "s")
             last = k[0]
 
+    def walker_seed(self, i: int) -> int:
+        """Walker ``i``'s seed: ``seed + i`` (the one seed offset; uint32, see validate)."""
+        return self.seed + i
+
     @property
     def steady_window_start(self) -> float:
         """Start of the steady window, s."""

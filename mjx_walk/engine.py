@@ -262,7 +262,7 @@ class Engine:
             init_noise=f32(sc.init_noise), init_speed=f32(sc.init_speed),
             start_stand=f32(sc.start == "stand"), start_stance=f32(sc.start_stance),
             init_lateral_speed=f32(sc.init_lateral_speed),
-            seed=np.uint32(sc.seed + walker),
+            seed=np.uint32(sc.walker_seed(walker)),
             var_model=self._varied_fields(sc.variation) if self.variations else {},
             var_leg_length=f32(sc.variation.leg_length_scale), var_slope=f32(sc.variation.slope),
         )
@@ -285,7 +285,7 @@ class Engine:
         n = walkers or cfg.scenario.walkers
         one = self.params_from_config(cfg, 0)
         batch = jax.tree.map(lambda x: np.broadcast_to(x, (n,) + np.shape(x)), one)
-        seeds = (np.uint64(cfg.scenario.seed) + np.arange(n, dtype=np.uint64)).astype(np.uint32)
+        seeds = np.array([cfg.scenario.walker_seed(i) for i in range(n)], np.uint64).astype(np.uint32)
         return jax.tree.map(jnp.asarray, batch.replace(seed=seeds))
 
     # ----------------------------------------------------------------- one walker

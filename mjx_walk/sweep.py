@@ -142,7 +142,7 @@ class Spec:
         if not 0 <= i < self.n_walkers:
             raise IndexError(i)
         p, r = divmod(i, self.replicas)
-        return Walker(index=i, point=p, replica=r, seed=self.point_cfgs[p].scenario.seed + i)
+        return Walker(index=i, point=p, replica=r, seed=self.point_cfgs[p].scenario.walker_seed(i))
 
     def walkers(self) -> list[Walker]:
         return [self.walker(i) for i in range(self.n_walkers)]

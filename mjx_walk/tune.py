@@ -357,7 +357,6 @@ def generation_walkers(spec: TuneSpec, generation: int, draw: int | None = None)
     from mjx_walk import sweep
 
     g = draw if draw is not None else (generation if spec.resample else 0)
-    seed0 = spec.base.scenario.seed + g * spec.walkers_per_candidate
     out = []
     j = 0
     for ci, c in enumerate(spec.cases):
@@ -365,7 +364,7 @@ def generation_walkers(spec: TuneSpec, generation: int, draw: int | None = None)
         draws = {k: rng.uniform(lo, hi, c.seeds) for k, (lo, hi) in c.random.items()}
         for s in range(c.seeds):
             cfg = sweep.apply_values(c.cfg, {k: float(v[s]) for k, v in draws.items()}) if draws else c.cfg
-            cfg = configio.replace_path(cfg, "scenario.seed", seed0 + j)
+            cfg = configio.replace_path(cfg, "scenario.seed", spec.base.scenario.walker_seed(g * spec.walkers_per_candidate + j))
             out.append((ci, cfg))
             j += 1
     return out

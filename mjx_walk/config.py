@@ -33,22 +33,12 @@ def _in(name: str, v, lo, hi, unit: str = "", lo_open: bool = False) -> None:
 
 
 @dataclass(frozen=True)
-class SimConfig:
-    """Physics step, control period and solver options."""
+class SimConfig(PhysicsParams):
+    """``[sim]``: the solver options the model is compiled with (``robot.PhysicsParams``, defined
+    there once) plus the control period and the engine's own settings."""
 
-    timestep: float = 0.001  # physics step, s
     control_dt: float = 0.001  # control period, s (paper's planner: 1 kHz)
-    solver: Literal["newton", "cg"] = "newton"
-    iterations: int = 2
-    ls_iterations: int = 4
-    integrator: Literal["implicitfast", "euler"] = "implicitfast"
-    cone: Literal["pyramidal", "elliptic"] = "pyramidal"
-    contact_solref: tuple[float, ...] = (0.01, 1.0)
-    planar: bool = False  # base on slide Y / slide Z / hinge X joints: sagittal plane only (first rung)
-    joint_limits: Literal["all", "legs", "none"] = "all"  # limited hinges: all 21, knees+ankles, none
     scan_unroll: int = 1  # lax.scan unroll of bench's physics-only loop (the engine's tick loop has a dynamic trip count)
-    eulerdamp: bool = True  # euler only: False skips the implicit-damping factorisation per step
-    self_collision: bool = True  # leg-leg contact pairs (calves, feet); False: feet touch only the floor
     # Per-walker robot and ground variations (scenario.variation: friction, masses, slope) in the
     # compiled program; off, the program is the one without them (a sweep or tune that varies
     # scenario.variation.* turns it on by itself).
@@ -90,12 +80,8 @@ class SimConfig:
         return int(round(self.control_dt / self.timestep))
 
     def physics(self) -> PhysicsParams:
-        """The solver options as the robot builder takes them."""
-        return PhysicsParams(timestep=self.timestep, solver=self.solver, iterations=self.iterations,
-                             ls_iterations=self.ls_iterations, integrator=self.integrator,
-                             cone=self.cone, contact_solref=tuple(self.contact_solref),
-                             planar=self.planar, joint_limits=self.joint_limits,
-                             eulerdamp=self.eulerdamp, self_collision=self.self_collision)
+        """The solver options as the robot builder takes them (PhysicsParams' own fields)."""
+        return PhysicsParams(**{f.name: getattr(self, f.name) for f in dataclasses.fields(PhysicsParams)})
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -124,21 +125,22 @@ class RobotParams:
 
 @dataclass(frozen=True)
 class PhysicsParams:
-    """MuJoCo solver settings used when compiling the model."""
+    """MuJoCo solver settings used when compiling the model (the one definition: ``[sim]``,
+    ``config.SimConfig``, extends it with the engine's own settings)."""
 
-    timestep: float = 0.001  # s
-    solver: str = "newton"
+    timestep: float = 0.001  # physics step, s
+    solver: Literal["newton", "cg"] = "newton"
     iterations: int = 2
     ls_iterations: int = 4
-    integrator: str = "implicitfast"
-    cone: str = "pyramidal"
+    integrator: Literal["implicitfast", "euler"] = "implicitfast"
+    cone: Literal["pyramidal", "elliptic"] = "pyramidal"
     contact_solref: tuple[float, ...] = (0.01, 1.0)  # time constant (s), damping ratio
     # Planar base: the pelvis hangs on slide Y, slide Z, hinge X (pitch) instead of a free joint,
     # so the sagittal-plane hold is a true joint constraint (no per-step state projection).
     planar: bool = False
     # Which hinges carry joint-limit constraints: "all" (21), "legs" (knees and ankles: 6), or
     # "none". Each limited joint is one constraint row in MJX whether or not it is at its limit.
-    joint_limits: str = "all"
+    joint_limits: Literal["all", "legs", "none"] = "all"
     # Euler only: integrate joint damping implicitly (MuJoCo's default). False sets
     # mjDSBL_EULERDAMP, which skips a second mass-matrix factorisation per step.
     eulerdamp: bool = True

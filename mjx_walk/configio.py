@@ -374,9 +374,9 @@ def parse_value(text: str, typ: Any, key: str) -> Any:
 
 def apply_overrides(data: Mapping, overrides: Iterable[str], cls: type) -> dict:
     """Return a copy of `data` with "a.b=value" overrides applied (validated against `cls`)."""
-    result = copy.deepcopy(dict(data))
     if isinstance(overrides, str):
         overrides = [overrides]
+    values = {}
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like 'key=value'", item.strip() or None)
@@ -384,8 +384,16 @@ def apply_overrides(data: Mapping, overrides: Iterable[str], cls: type) -> dict:
         dotted = dotted.strip()
         if not dotted:
             raise ConfigError(f"override {item!r} has an empty key", None)
-        typ = _resolve_leaf(cls, dotted)
-        value = parse_value(text, typ, dotted)
+        values[dotted] = parse_value(text, _resolve_leaf(cls, dotted), dotted)
+    return set_values(data, values, cls)
+
+
+def set_values(data: Mapping, values: Mapping[str, Any], cls: type) -> dict:
+    """Return a copy of `data` with typed values set by dotted name (each checked against `cls`:
+    the key exists, the value has the field's type)."""
+    result = copy.deepcopy(dict(data))
+    for dotted, value in values.items():
+        value = _coerce(value, _resolve_leaf(cls, dotted), dotted)
         parts = dotted.split(".")
         node = result
         for i, part in enumerate(parts[:-1]):
@@ -494,13 +502,17 @@ def load_config(
     path: str | Path | None = None,
     overrides: Iterable[str] = (),
     base_dir: str | Path | None = None,
+    values: Mapping[str, Any] | None = None,
 ) -> Any:
-    """Load `cls` from TOML `path` (relative to base_dir if given) plus "a.b=value" overrides."""
+    """Load `cls` from TOML `path` (relative to base_dir if given) plus typed ``values`` by dotted
+    name, then "a.b=value" text overrides."""
     data: dict = {}
     if path is not None:
         p = Path(path)
         if base_dir is not None and not p.is_absolute():
             p = Path(base_dir) / p
         data = _load_toml(p)
+    if values:
+        data = set_values(data, values, cls)
     data = apply_overrides(data, overrides, cls)
     return from_dict(cls, data)

@@ -183,25 +183,6 @@ def _plain(v):
     return v
 
 
-def _toml_literal(v: Any, key: str) -> str:
-    """A TOML literal for a settings value (configio parses --set text)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_literal(x, key) for x in v) + "]"
-    raise SpecError(f"settings: {key}: unsupported value {v!r}")
-
-
 def _flatten(d: dict, prefix: str = "") -> dict:
     out = {}
     for k, v in d.items():
@@ -381,9 +362,8 @@ def load_base(base_path: str | None, settings: dict, base_dir=None, variations: 
         settings = {"sim.variations": True, **settings}
     real = {k: v for k, v in settings.items() if k not in PSEUDO}
     derived = {k: v for k, v in settings.items() if k in PSEUDO}
-    overrides = [f"{k}={_toml_literal(v, k)}" for k, v in real.items()]
     try:
-        base = configio.load_config(Config, base_path, overrides, base_dir=base_dir)
+        base = configio.load_config(Config, base_path, base_dir=base_dir, values=real)
         if derived:
             base = apply_values(base, derived)
     except configio.ConfigError as e:

@@ -8,18 +8,7 @@
 #   k1k2       sweeps/k1k2.toml: 16 x 16 push gains x 16 seeds = 4096 walkers x 40 s (paper.toml, 1 ms)
 #   paper1ms   configs/paper.toml (1 ms), 4096 walkers x the 200 s scenario
 #   k1k2stand  sweeps/k1k2_stand.toml: the same map from standing still
-set -u
-python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
-  2>/dev/null
-export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/mjxcache
-OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
-T0=$(date +%s); DL=${DL:-560}
-left() { echo $(( T0 + DL - $(date +%s) )); }
-tmo() { local l; l=$(left); (( l > $1 )) && l=$1; (( l < 1 )) && l=1; echo "$l"; }
-stamp() { echo "[$(date +%T) +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT/stages.log"; }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
-python3 -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__, jax.devices())" \
-  | tee -a "$OUT/card.txt"
+source "$(dirname "$0")/device_prelude.sh"
 for st in ${*:-paper2ms k1k2}; do
   if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
   stamp "start $st"
@@ -45,7 +34,4 @@ for st in ${*:-paper2ms k1k2}; do
   stamp "end $st rc=$?"
 done
 find "$OUT" -name trajectory.npz -size +40M -delete
-# what comes back: at most 8 files, 2 folders down: everything but the two logs in one archive
-( cd "$OUT" && items=$(ls -A | grep -v -x -e stages.log -e card.txt -e results.tgz) \
-  && [[ -n "$items" ]] && tar czf results.tgz $items && rm -rf $items )
-ls -la "$OUT"
+pack_out

@@ -13,18 +13,8 @@
 #   kvf          sweeps/kvf_speed.toml
 # configs/tuned.toml: taken from $OUT/tune_speed/tuned.toml when the tune ran in this call, else
 # from $TUNED (a tuned.toml brought back from an earlier call) or the committed file.
-set -u
-python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
-  2>/dev/null
-export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/mjxcache
-OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
-T0=$(date +%s); DL=${DL:-560}
-left() { echo $(( T0 + DL - $(date +%s) )); }
-tmo() { local l; l=$(left); (( l > $1 )) && l=$1; (( l < 1 )) && l=1; echo "$l"; }
-stamp() { echo "[$(date +%T) +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT/stages.log"; }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
-python3 -c "import jax, mujoco, evosax; print('jax', jax.__version__, 'mujoco', mujoco.__version__, 'evosax', evosax.__version__ if hasattr(evosax, '__version__') else '?', jax.devices())" \
-  2>&1 | tee -a "$OUT/card.txt"
+NEEDS_EVOSAX=1
+source "$(dirname "$0")/device_prelude.sh"
 use_tuned() {
   local src=${1:-}
   if [[ -n "$src" && -f "$src" ]]; then
@@ -60,7 +50,4 @@ for st in ${*:-tune range}; do
   esac
   stamp "end $st rc=$?"
 done
-# what comes back: at most 8 files, 2 folders down: everything but the two logs in one archive
-( cd "$OUT" && items=$(ls -A | grep -v -x -e stages.log -e card.txt -e results.tgz) \
-  && [[ -n "$items" ]] && tar czf results.tgz $items && rm -rf $items )
-ls -la "$OUT"
+pack_out

@@ -1,0 +1,21 @@
+# Sourced by scripts/device_issue*.sh: the wheels carried in .whl onto the GPU machine's Python,
+# the output folder, the deadline helpers (left: seconds to DL; tmo N: min(N, left)), a stamp
+# line into stages.log, and the card and versions into card.txt.
+set -u
+python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
+  2>/dev/null
+export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/mjxcache
+OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
+T0=$(date +%s); DL=${DL:-560}
+left() { echo $(( T0 + DL - $(date +%s) )); }
+tmo() { local l; l=$(left); (( l > $1 )) && l=$1; (( l < 1 )) && l=1; echo "$l"; }
+stamp() { echo "[$(date +%T) +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT/stages.log"; }
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
+python3 -c "import importlib.metadata as m, jax; print('jax', jax.__version__, 'mujoco', m.version('mujoco'), 'evosax', m.version('evosax') if ${NEEDS_EVOSAX:-0} else '-', jax.devices())" \
+  2>&1 | tee -a "$OUT/card.txt"
+# what comes back: at most 8 files, 2 folders down: everything but the two logs in one archive
+pack_out() {
+  ( cd "$OUT" && items=$(ls -A | grep -v -x -e stages.log -e card.txt -e results.tgz) \
+    && [[ -n "$items" ]] && tar czf results.tgz $items && rm -rf $items )
+  ls -la "$OUT"
+}

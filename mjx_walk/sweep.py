@@ -353,6 +353,22 @@ def uses_variations(names) -> bool:
     return any(isinstance(n, str) and n.startswith(VARIATION) for n in names)
 
 
+def spec_header(raw: dict, opts: dict, path: str | None, default_name: str, error: type):
+    """A spec's name, description, base config path and [settings] table, type-checked (raises
+    ``error``); shared by sweep and tune specs."""
+    title = opts.get("name", Path(path).stem if path else default_name)
+    description = opts.get("description", "")
+    if not isinstance(title, str) or not isinstance(description, str):
+        raise error("name and description must be strings")
+    base_path = raw.get("base")
+    if base_path is not None and not isinstance(base_path, str):
+        raise error(f"base must be a path string, got {base_path!r}")
+    settings = raw.get("settings", {})
+    if not isinstance(settings, dict):
+        raise error("[settings] must be a table")
+    return title, description, base_path, settings
+
+
 def load_base(base_path: str | None, settings: dict, base_dir=None, variations: bool = False) -> Config:
     """A spec's base config with its ``[settings]`` (dotted names, derived ones included) and no
     recording; ``variations`` (or a ``scenario.variation`` setting) turns ``sim.variations`` on.
@@ -401,20 +417,9 @@ def parse_spec(text: str, base_dir: str | os.PathLike | None = None, path: str |
     seed = opts.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise SpecError(f"seed must be an integer >= 0, got {seed!r}")
-    title = opts.get("name", Path(path).stem if path else "sweep")
-    description = opts.get("description", "")
-    if not isinstance(title, str) or not isinstance(description, str):
-        raise SpecError("name and description must be strings")
-
-    # Base config plus settings.
-    base_path = raw.get("base")
-    if base_path is not None and not isinstance(base_path, str):
-        raise SpecError(f"base must be a path string, got {base_path!r}")
+    title, description, base_path, settings = spec_header(raw, opts, path, "sweep", SpecError)
     if base is not None:  # --base: the same sweep around another config
         base_path, base_dir = str(Path(base).resolve()), None
-    settings = raw.get("settings", {})
-    if not isinstance(settings, dict):
-        raise SpecError("[settings] must be a table")
     # Axes: each value validated alone against the base (names the axis), then the grid.
     axes_raw = raw.get("axis", [])
     if isinstance(axes_raw, dict):

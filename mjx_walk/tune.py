@@ -277,17 +277,7 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0}
     for k, v in w.items():
         weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
-    title = raw.get("name", Path(path).stem if path else "tune")
-    desc = raw.get("description", "")
-    if not isinstance(title, str) or not isinstance(desc, str):
-        raise TuneSpecError("name and description must be strings")
-
-    base_path = raw.get("base")
-    if base_path is not None and not isinstance(base_path, str):
-        raise TuneSpecError(f"base must be a path string, got {base_path!r}")
-    settings = raw.get("settings", {})
-    if not isinstance(settings, dict):
-        raise TuneSpecError("[settings] must be a table")
+    title, desc, base_path, settings = sweep.spec_header(raw, raw, path, "tune", TuneSpecError)
     craw = raw.get("case", [{}])
     case_names = [k for c in (craw if isinstance(craw, list) else []) if isinstance(c, dict)
                   for t in ("set", "random") if isinstance(c.get(t), dict)

@@ -12,8 +12,8 @@ default when a display exists). ``--png FILE`` also writes a MuJoCo-rendered str
 Sweep directories (as ``mjx_walk.sweep`` writes them; see :func:`load_sweep`)::
 
     DIR/manifest.json   {"base_config": {...configio.to_dict(Config)...},   (required)
-                         "axes": ["controller.k1", ...],    (swept dotted names; "swept" also read)
-                         "duration_s": 10.0, ...}           (simulated time; "duration" also read)
+                         "axes": ["controller.k1", ...],    (swept dotted names)
+                         "duration_s": 10.0, ...}           (simulated time)
     DIR/chunks/*.parquet  one row per walker: "walker" (int id, unique in the sweep),
                          "seed" (int, the walker's effective seed, i.e. WalkerParams.seed),
                          every swept value under its dotted name (non-scalar values as JSON
@@ -105,8 +105,7 @@ def load_sweep(path: str) -> tuple[dict, list[dict]]:
         raise ViewError(f"{man_path}: invalid JSON: {e}") from e
     if not isinstance(manifest, dict) or not isinstance(manifest.get("base_config"), dict):
         raise ViewError(f"{man_path}: missing 'base_config' (the sweep's base config as a table)")
-    sub = manifest.get("chunks_dir")
-    sub = sub if isinstance(sub, str) else "chunks"  # (the key "chunks" is a count)
+    sub = "chunks"  # where sweep.run_sweep writes them (the manifest's "chunks" is a count)
     from mjx_walk import sweep
 
     skipped: list = []
@@ -286,14 +285,13 @@ def select_rows(rows: list[dict], *, walker=(), best=None, worst=None, where=Non
 
 
 def swept_names(manifest: dict, row: dict) -> list[str]:
-    """Dotted names of a row's swept values: the manifest's "axes" ("swept"), else config leaves."""
+    """Dotted names of a row's swept values: the manifest's "axes", else config leaves."""
     from mjx_walk import configio
     from mjx_walk.config import Config
 
-    for key in ("axes", "swept"):
-        names = manifest.get(key)
-        if names:
-            return [n if isinstance(n, str) else n["name"] for n in names]
+    names = manifest.get("axes")
+    if names:
+        return [n if isinstance(n, str) else n["name"] for n in names]
     leaves = set(configio.field_names(Config))
     return [k for k in row if k in leaves and k != "scenario.seed"]
 
@@ -418,8 +416,8 @@ def _jobs_from_sweep(a):
             expected[wid] = row  # same duration as the sweep: its metrics should be reproduced
     if a.duration is not None:
         duration = a.duration
-    elif manifest.get("duration_s", manifest.get("duration")) is not None:
-        duration = float(manifest.get("duration_s", manifest.get("duration")))
+    elif manifest.get("duration_s") is not None:
+        duration = float(manifest["duration_s"])
     else:
         duration = float(manifest["base_config"].get("scenario", {}).get("duration", jobs[0][1].scenario.duration))
     batch = manifest.get("chunk_size")

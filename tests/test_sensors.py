@@ -10,9 +10,25 @@ from mjx_walk import robot
 from mjx_walk.sensors import build_index, read_sensors
 
 
+def _model_with_mujoco_sensors():
+    """The robot with MuJoCo's own IMU and encoder sensors added (the reference; the package's
+    model has none: the engine reads its sensors from the state, mjx_walk.sensors)."""
+    spec = robot.build_spec()
+    spec.add_sensor(name="torso_quat", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+    spec.add_sensor(name="torso_gyro", type=mujoco.mjtSensor.mjSENS_GYRO,
+                    objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+    for name in robot.joint_names():
+        spec.add_sensor(name=f"{name}_pos", type=mujoco.mjtSensor.mjSENS_JOINTPOS,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
+        spec.add_sensor(name=f"{name}_vel", type=mujoco.mjtSensor.mjSENS_JOINTVEL,
+                        objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=name)
+    return spec.compile()
+
+
 @pytest.fixture(scope="module")
 def setup():
-    m = robot.build_model()
+    m = _model_with_mujoco_sensors()
     idx = build_index(m)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)

@@ -403,7 +403,13 @@ def test_ctrl_c_discards_the_chunk_being_written_and_says_how_to_resume(eng, tmp
         real_write(table, final)
 
     monkeypatch.setattr(sweep, "write_parquet_atomic", write)
-    rc = cli.main(["sweep", str(spec), "--out", str(out), "--batch", str(B)])
+    # Python's own SIGINT handler, also when the suite was started with SIGINT ignored (a shell's
+    # background job, nohup): Ctrl-C is what this test sends
+    old_handler = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        rc = cli.main(["sweep", str(spec), "--out", str(out), "--batch", str(B)])
+    finally:
+        signal.signal(signal.SIGINT, old_handler)
     err = capsys.readouterr().err
     assert rc == 130, err
     assert "Traceback" not in err

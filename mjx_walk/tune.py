@@ -385,7 +385,9 @@ def batch_params(eng, spec: TuneSpec, walkers, vals: dict):
     w = len(walkers)
     for name, v in vals.items():
         repl[name.split(".", 1)[1]] = np.repeat(np.asarray(v, np.float32), w)
-    return tiled.replace(ctrl=dataclasses.replace(ctrl, **{k: _as_device(x) for k, x in repl.items()}))
+    import jax.numpy as jnp
+
+    return tiled.replace(ctrl=dataclasses.replace(ctrl, **{k: jnp.asarray(x) for k, x in repl.items()}))
 
 
 def _tile(tree, n: int):
@@ -393,12 +395,6 @@ def _tile(tree, n: int):
     import jax.numpy as jnp
 
     return jax.tree.map(lambda x: jnp.tile(jnp.asarray(x), (n,) + (1,) * (np.ndim(x) - 1)), tree)
-
-
-def _as_device(x):
-    import jax.numpy as jnp
-
-    return jnp.asarray(x)
 
 
 def valid_candidates(spec: TuneSpec, vals: dict) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 JAX's persistent compilation cache (``engine.enable_compilation_cache``) skips only XLA's
 compilation: its key is built from the lowered program, so every process still traces and lowers
-the rollout (about 7 s for the walker on the H200, 2-3 s on the 2-core CPU). This module stores the
+the rollout (seconds; docs/benchmarks.md). This module stores the
 *compiled* executable (``jax.experimental.serialize_executable``) under a key that stands for
 everything the program depends on and that is not an input of it:
 
@@ -56,7 +56,7 @@ stats = {"hits": 0, "misses": 0, "errors": 0}  # this process's lookups (for tes
 _JAX_CACHE_HITS = [0]
 
 # modules that only drive runs or present results: editing them does not change a program
-EDGE_MODULES = ("__main__.py", "cli.py", "sweep_cli.py", "view_cli.py", "sweep.py", "report.py",
+EDGE_MODULES = ("__main__.py", "cli.py", "sweep_cli.py", "view_cli.py", "sweep/", "report.py",
                 "viz.py", "bench.py", "configio.py", "progress.py", "provenance.py", "runtime.py")
 
 
@@ -128,7 +128,8 @@ def code_hash() -> str:
         h = hashlib.sha256()
         root = Path(__file__).resolve().parent
         for f in sorted(root.rglob("*.py")):
-            if f.parent == root and f.name in EDGE_MODULES:
+            rel = f.relative_to(root).as_posix()
+            if rel in EDGE_MODULES or any(rel.startswith(e) for e in EDGE_MODULES if e.endswith("/")):
                 continue
             h.update(str(f.relative_to(root)).encode())
             h.update(f.read_bytes())
@@ -138,8 +139,8 @@ def code_hash() -> str:
 
 def environment() -> dict[str, Any]:
     """What, besides the code and the inputs, decides the compiled program."""
-    dev = jax.devices()[0]
-    return {
+    dev = jax.local_devices()[0]
+    env = {
         "format": FORMAT,
         "code": code_hash(),
         "versions": versions(),
@@ -150,6 +151,9 @@ def environment() -> dict[str, Any]:
         "jax_options": {k: str(getattr(jax.config, k)) for k in (
             "jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_rank_promotion")},
     }
+    if jax.process_count() > 1:  # jax.distributed: an executable is bound to its process's devices
+        env["process"] = [jax.process_index(), jax.process_count()]
+    return env
 
 
 def key(static: Any, args: tuple) -> str:

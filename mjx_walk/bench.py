@@ -414,8 +414,8 @@ def cmd_bench(a) -> int:
         if bad:
             raise cli.UsageError(f"--walkers: with --devices {devices} each batch size must be a "
                                  f"multiple of {devices}, got {bad[0]}")
-    # No persistent cache in this process: "JIT s (cold)" must not read an earlier run's entries
-    # (an H200 row once showed 10.8 s for a 43 s compile). The warm-start processes use the cache.
+    # No persistent cache in this process: "JIT s (cold)" must not read an earlier run's entries.
+    # The warm-start processes use the cache.
     rows = run_bench(cfg, a.config, a.set, walkers, a.steps, a.repeats, physics_only=a.physics_only,
                      cpu_peer=a.cpu_peer, stock=not a.no_stock, warm=not a.no_warm, devices=devices)
     print(f"device: {_device()}  versions: {_versions()}")

@@ -33,7 +33,6 @@ def cmd_check(a) -> int:
         cfg = _load_config(a.config, sets)
         from mjx_walk import check, configio, engine
 
-        engine.enable_compilation_cache()
     if a.out:
         inputs.make_out_dir(a.out)  # before the simulation, not after
     ui.line(f"mjx-walk check: walker seed {cfg.scenario.seed}, {a.duration:g} s on MJX and on MuJoCo C, "

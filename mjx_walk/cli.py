@@ -80,7 +80,6 @@ def cmd_run(a) -> int:
             raise UsageError(str(e)) from None
         out = inputs.claim_run_dir(a.out, force=a.force)  # before the simulation, not after
 
-        engine.enable_compilation_cache()
         import jax
 
     sc = cfg.scenario
@@ -127,7 +126,7 @@ def cmd_run(a) -> int:
             "walkers": res.rows, "wall_s": res.wall_s, "compile_s": res.compile_s,
             "program": eng.exec_cache.get("segment"), "ticks": res.ticks, "simulated_s": t_done,
             "interrupted": interrupted, "device": str(jax.devices()[0])}
-    from mjx_walk.sweep import write_json_atomic
+    from mjx_walk.atomic import write_json_atomic
 
     write_json_atomic(os.path.join(out, "metrics.json"), meta)
     if res.frames is not None:
@@ -136,9 +135,9 @@ def cmd_run(a) -> int:
         np.savez_compressed(os.path.join(out, "trajectory.npz"),
                             **{k: v for k, v in _flatten(res.frames).items()})
     if a.figure and not interrupted:
-        from mjx_walk import report
+        from mjx_walk import fig7
 
-        report.fig7(res.frames, cfg, a.figure)
+        fig7.figure(res.frames, cfg, a.figure)
         print(f"figure: {a.figure}")
     print(f"wrote {os.path.join(out, 'metrics.json')}")
     if interrupted:
@@ -259,8 +258,6 @@ def main(argv=None) -> int:
     """
     from mjx_walk import runtime
 
-    runtime.quiet_python_logs()
-    runtime.xla_gpu_defaults()  # before JAX starts its backend
     parser = build_parser()
     a = parser.parse_args(argv)
     if a.version:
@@ -270,13 +267,7 @@ def main(argv=None) -> int:
         parser.print_usage(sys.stderr)
         print("mjx-walk: a subcommand is required (run, model, sweep, report, tune, view, bench, ledger, check)", file=sys.stderr)
         return 2
-    log = None
-    if argv is None and not a.verbose:
-        try:
-            log = runtime.native_log_path()
-            runtime.divert_native_stderr(log)
-        except OSError:
-            log = None
+    log = runtime.setup(verbose=a.verbose, console=argv is None)  # before JAX starts its backend
     if getattr(a, "config", None) and not os.path.exists(a.config):
         print(f"mjx-walk: config file not found: {a.config}", file=sys.stderr)
         return 2

@@ -28,7 +28,7 @@ with quiet_stdout():  # "Failed to import warp": not needed, MJX's JAX implement
     from mujoco import mjx
 from mjx_walk.tree import pytree
 
-from mjx_walk import aot, metrics, robot, xla_cpu
+from mjx_walk import aot, metrics, robot, runtime, xla_cpu
 from mjx_walk.config import Config
 from mjx_walk.errors import UserError
 from mjx_walk.control.controller import ControlOutput, control_step
@@ -223,10 +223,13 @@ class Engine:
             self.mesh = Mesh(np.array(jax.local_devices()[:self.devices]), ("walkers",))
             self._shard = NamedSharding(self.mesh, P("walkers"))  # batched leaves: axis 0 split
             self._repl = NamedSharding(self.mesh, P())  # unbatched ones (trip counts, frames)
+        runtime.engine_started()  # the caches of the CLI's set-up, before anything compiles
         xla_cpu.use_cpu_cholesky(cfg.sim.cpu_cholesky)  # before anything compiles (CPU only)
         self.mj_model = robot.build_model(cfg.robot, cfg.sim.physics())
         self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-        self.mx = mjx.put_model(self.mj_model, impl="jax")
+        # on this process's first device (MJX's default, jax.devices()[0], is process 0's
+        # under jax.distributed)
+        self.mx = mjx.put_model(self.mj_model, device=jax.local_devices()[0], impl="jax")
         self.idx: RobotIndex = build_index(self.mj_model)
         self.ctrl_dt = cfg.sim.control_dt
         self.substeps = cfg.sim.substeps
@@ -463,7 +466,7 @@ class Engine:
 
         def segment(params, ws, n_chunks, n_end, decim):
             if record == 0:
-                def chunk(i, w):  # k - 1 scanned ticks and one more: ~1.3x faster on XLA:CPU than k scanned
+                def chunk(i, w):  # k - 1 scanned ticks and one more: faster on XLA:CPU than k scanned (docs/benchmarks.md)
                     w = jax.lax.scan(lambda w, _: (tick_b(params, w, n_end)[0], None), w, None, length=k - 1)[0]
                     return tick_b(params, w, n_end)[0]
 

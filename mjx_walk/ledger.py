@@ -183,10 +183,10 @@ def write_csv(rows: list[dict], path) -> Path:
 
 def figure(rows: list[dict], path, title: str = "") -> Path:
     """Per step: push work against landing loss and the whole balance; push impulse against f(i) x duration."""
-    from mjx_walk.report import _figure
+    from mjx_walk.plots import new_figure
 
     path = Path(path)
-    fig = _figure(12, 4.5)
+    fig = new_figure(12, 4.5)
     ax1, ax2 = fig.subplots(1, 2)
     if not rows:
         for ax in (ax1, ax2):

@@ -1,5 +1,5 @@
-"""Figures and tables: sweep reports (heat maps, line plots, ranked settings) and the paper's
-Fig. 7 panels from a recorded trajectory.
+"""Sweep reports: heat maps, line plots and ranked settings of a sweep directory's rows (the
+paper's Fig. 7 of one walker is :mod:`mjx_walk.fig7`).
 
 Matplotlib is used through ``Figure`` + the Agg canvas only (no pyplot, no global backend).
 """
@@ -8,40 +8,18 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import math
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from mjx_walk.errors import UserError, did_you_mean
+from mjx_walk.plots import nanmean, nanstd, new_figure
 from mjx_walk.tables import format_table  # noqa: F401  (the ranked table; re-exported)
 
 
 class ReportError(UserError, ValueError):
     """A report that cannot be drawn (missing directory, unknown axis...)."""
-
-
-def _figure(w: float, h: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=110)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _nanmean(x) -> float:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(x.mean()) if x.size else float("nan")
-
-
-def _nanstd(x) -> float:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(x.std()) if x.size else float("nan")
 
 
 def _fmt_val(v) -> str:
@@ -71,16 +49,16 @@ def group_stats(cols: dict, idx: np.ndarray) -> dict:
     return {
         "walkers": int(idx.size),
         "survival": float(1.0 - fell.mean()) if idx.size else float("nan"),
-        "speed_err_rms": _nanmean(np.asarray(cols["speed_err_rms"], float)[idx]),
-        "speed_err_abs": _nanmean(np.abs(np.asarray(cols["speed_err_mean"], float)[idx])),
-        "time_standing": _nanmean(np.asarray(cols["time"], float)[idx]),
-        "t_fall_mean": _nanmean(t_fall[fell]) if fell.any() else float("nan"),
+        "speed_err_rms": nanmean(np.asarray(cols["speed_err_rms"], float)[idx]),
+        "speed_err_abs": nanmean(np.abs(np.asarray(cols["speed_err_mean"], float)[idx])),
+        "time_standing": nanmean(np.asarray(cols["time"], float)[idx]),
+        "t_fall_mean": nanmean(t_fall[fell]) if fell.any() else float("nan"),
         "steady_walkers": int((np.asarray(cols["steady_steps"])[idx] > 0).sum()),
-        "steps_mean": _nanmean(np.asarray(cols["steps"], float)[idx]),
-        "step_length_mean": _nanmean(np.asarray(cols["step_length_mean"], float)[idx]),
-        "distance_mean": _nanmean(np.asarray(cols["distance"], float)[idx]),
-        "cost_of_transport": _nanmean(np.asarray(cols["cost_of_transport"], float)[idx]),
-        "speed_err_abs_std": _nanstd(np.abs(np.asarray(cols["speed_err_mean"], float)[idx])),
+        "steps_mean": nanmean(np.asarray(cols["steps"], float)[idx]),
+        "step_length_mean": nanmean(np.asarray(cols["step_length_mean"], float)[idx]),
+        "distance_mean": nanmean(np.asarray(cols["distance"], float)[idx]),
+        "cost_of_transport": nanmean(np.asarray(cols["cost_of_transport"], float)[idx]),
+        "speed_err_abs_std": nanstd(np.abs(np.asarray(cols["speed_err_mean"], float)[idx])),
     }
 
 
@@ -118,8 +96,6 @@ def rank_points(cols: dict, axes: list[str]) -> list[dict]:
     return out
 
 
-
-
 # --------------------------------------------------------------------------- plots
 
 
@@ -145,7 +121,7 @@ def heat_map(path: Path, mat: np.ndarray, xs: list, ys: list, xname: str, yname:
     (walkers ran, but the statistic has no value) are labelled ``empty_label`` instead of n/a."""
     import matplotlib
 
-    fig = _figure(max(5.0, 0.45 * len(xs) + 3.0), max(4.0, 0.35 * len(ys) + 2.5))
+    fig = new_figure(max(5.0, 0.45 * len(xs) + 3.0), max(4.0, 0.35 * len(ys) + 2.5))
     ax = fig.add_subplot(111)
     cm = matplotlib.colormaps[cmap].with_extremes(bad="0.85")
     m = np.ma.masked_invalid(mat)
@@ -191,7 +167,7 @@ def line_plot(path: Path, cols: dict, name: str, log: bool, duration: float) -> 
     st = [group_stats(cols, idx) for _, idx in g]
     numeric = _numeric(vals)
     xs = np.asarray(vals, float) if numeric else np.arange(len(vals))
-    fig = _figure(6.5, 7.5)
+    fig = new_figure(6.5, 7.5)
     axs = fig.subplots(3, 1, sharex=True)
     axs[0].plot(xs, [s["survival"] for s in st], "o-")
     axs[0].set_ylim(-0.05, 1.05)
@@ -236,36 +212,6 @@ class SweepReport:
     skipped: list = dataclasses.field(default_factory=list)  # (chunk path, reason) left out
 
 
-def read_manifest(mpath: Path) -> dict:
-    """A sweep's manifest.json, checked for what a report reads (ReportError naming the file)."""
-    try:
-        man = json.loads(mpath.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ReportError(f"{mpath}: cannot read: {e.strerror or e}") from None
-    except ValueError as e:  # JSON or UTF-8
-        raise ReportError(f"{mpath}: not valid JSON ({e}); a sweep's manifest as mjx-walk sweep "
-                          "writes it is expected") from None
-    if not isinstance(man, dict):
-        raise ReportError(f"{mpath}: expected a JSON object, got {type(man).__name__}")
-    need = {"axes": "a list of the swept names", "walkers": "the walker count",
-            "duration_s": "the simulated seconds", "spec": "the expanded spec"}
-    for key, what in need.items():
-        if key not in man:
-            raise ReportError(f"{mpath}: no {key!r} ({what}); not a manifest written by mjx-walk sweep")
-    axes, spec = man["axes"], man["spec"]
-    if not (isinstance(axes, list) and all(isinstance(a, str) for a in axes)):
-        raise ReportError(f"{mpath}: 'axes' must be a list of swept names, got {axes!r:.80}")
-    if not (isinstance(spec, dict) and isinstance(spec.get("axes", []), list)
-            and all(isinstance(a, dict) and "name" in a for a in spec.get("axes", []))):
-        raise ReportError(f"{mpath}: 'spec.axes' must be a list of axis tables with a 'name'")
-    if not isinstance(man["walkers"], int) or isinstance(man["walkers"], bool):
-        raise ReportError(f"{mpath}: 'walkers' must be an integer, got {man['walkers']!r:.80}")
-    d = man["duration_s"]
-    if not isinstance(d, (int, float)) or isinstance(d, bool) or not math.isfinite(d):
-        raise ReportError(f"{mpath}: 'duration_s' must be a finite number, got {d!r:.80}")
-    return man
-
-
 def _columns(table) -> dict:
     return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
 
@@ -279,17 +225,14 @@ def _check_axis(name: str, axes: list[str], flag: str) -> str:
 
 def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int = 10) -> SweepReport:
     """Write ``DIR/report/``: heat maps over (x, y), line plots per axis, ``best.csv``."""
-    from mjx_walk import sweep
+    from mjx_walk.sweep.store import NEEDS_REPORT, SweepError, SweepStore
 
-    out = Path(out_dir)
-    mpath = out / "manifest.json"
-    if not mpath.exists():
-        raise ReportError(f"{out}: no manifest.json (not a sweep output directory)")
-    man = read_manifest(mpath)
+    store = SweepStore(out_dir)
+    out, mpath = store.path, store.manifest_path
     skipped: list = []
     try:
-        table = sweep.read_rows(out, skipped=skipped)
-    except sweep.SweepError as e:
+        man, table = store.read(NEEDS_REPORT, skipped)
+    except SweepError as e:
         raise ReportError(str(e)) from None
     cols = _columns(table)
     axes = list(man["axes"])
@@ -356,166 +299,3 @@ def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int =
             f"(relative), then mean time standing (s)")
     text = head + "\n" + format_table(ranked[:max(top, 0)], show)
     return SweepReport(files=files, ranked=ranked, table_text=text, skipped=skipped)
-
-
-# --------------------------------------------------------------------------- Fig. 7
-
-LIP_PHASE, DSP_PHASE = 2, 3  # mjx_walk.control.state
-
-
-def _series(frames, name: str):
-    """Walker 0's series of a Frame field (dotted for ``out.*``); also takes a flat mapping."""
-    if isinstance(frames, Mapping):
-        v = frames[name]
-    else:
-        v = frames
-        for part in name.split("."):
-            v = getattr(v, part)
-    a = np.asarray(v)
-    return a[:, 0] if a.ndim >= 2 else a
-
-
-def _frame_field(frames, name: str):
-    """All recorded walkers' series of a Frame field, shaped (n_frames, n_recorded, ...)."""
-    return frames[name] if isinstance(frames, Mapping) else getattr(frames, name)
-
-
-def _empty(ax, msg: str):
-    ax.text(0.5, 0.5, msg, ha="center", va="center", transform=ax.transAxes, color="0.4",
-            fontsize=9, wrap=True)
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) index runs where ``mask`` is true."""
-    m = np.concatenate([[False], mask.astype(bool), [False]])
-    d = np.diff(m.astype(int))
-    return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]))
-
-
-def fig7(frames, cfg, path) -> Path:
-    """Draw the paper's Fig. 7 panels (a)-(f) for walker 0 of a recorded trajectory to ``path``.
-
-    ``frames``: :class:`mjx_walk.engine.Frame` with leaves shaped (n_frames, n_recorded, ...) (or a
-    mapping of flat names such as ``"out.f_des"``, as saved in trajectory.npz). Panels without
-    data (no steps, no push) are drawn empty with a note.
-    """
-    from matplotlib.ticker import MaxNLocator
-
-    path = Path(path)
-    fig = _figure(12, 11)
-    axs = fig.subplots(3, 2).ravel()
-    titles = ["(a) speed vs target", "(b) step length", "(c) desired push force f(i)",
-              "(d) push force over two steps", "(e) both feet from landing to lift-off",
-              "(f) push direction error"]
-    for ax, t in zip(axs, titles):
-        ax.set_title(t, fontsize=10, loc="left")
-    if cfg is not None:
-        c, sc = cfg.controller, cfg.scenario
-        prof = ", ".join(f"{v:g}@{t:g}s" for t, v in sc.speed_profile)
-        fig.suptitle(f"walker 0: k1={c.k1:g}, k2={c.k2:g}, k_vf={c.k_vf:g}; target {prof}; "
-                     f"{sc.duration:g} s simulated", fontsize=11)
-    if frames is None or _series(frames, "t").size == 0:
-        for ax in axs:
-            _empty(ax, "no trajectory recorded")
-        fig.savefig(path)
-        return path
-
-    t = _series(frames, "t").astype(float)
-    step = _series(frames, "step").astype(int)
-    phase = _series(frames, "phase").astype(int)
-    f_des = _series(frames, "out.f_des").astype(float)
-    f_act = _series(frames, "out.f_push_actual").astype(float)
-    dir_err = np.degrees(_series(frames, "out.push_dir_err").astype(float))
-    inc = np.nonzero(np.diff(step) > 0)[0] + 1  # frames where a new step was counted
-    dt_rec = float(np.median(np.diff(t))) if t.size > 1 else float("nan")
-
-    # (a) speed
-    ax = axs[0]
-    ax.plot(t, _series(frames, "v_torso"), lw=0.7, color="0.55", label="v_torso (instantaneous)")
-    ax.plot(t, _series(frames, "v_step"), drawstyle="steps-post", lw=1.5, label="v_step (per step)")
-    ax.plot(t, _series(frames, "v_target"), "--", color="k", lw=1.2, label="v_target")
-    ax.set_xlabel("time, s")
-    ax.set_ylabel("forward speed, m/s")
-    ax.legend(fontsize=8)
-
-    # (b), (c) per step
-    nums = step[inc]
-    for ax, field, ylab in ((axs[1], "step_length", "step length, m"),
-                            (axs[2], "f_step", "f(i), N")):
-        if inc.size == 0:
-            _empty(ax, "no steps in this run")
-        else:
-            ax.plot(nums, _series(frames, field)[inc], "o-", ms=3)
-        ax.set_xlabel("step i")
-        ax.set_ylabel(ylab)
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-
-    def shade_dsp(ax, lo, hi):
-        for a, b in _runs(phase[lo:hi] == DSP_PHASE):
-            ax.axvspan(t[lo + a], t[min(lo + b, t.size - 1)], color="C2", alpha=0.12, lw=0)
-
-    # (d) two steps late in the run
-    ax = axs[3]
-    # Two steps that end at or before the last push (a walker that fell stops pushing).
-    pushed_idx = np.nonzero(f_des > 0)[0]
-    inc_d = inc[inc <= pushed_idx[-1] + 1] if pushed_idx.size else inc
-    if inc_d.size >= 2:
-        inc = inc_d
-    if inc.size >= 2:
-        lo, hi = (inc[-3], inc[-1]) if inc.size >= 3 else (inc[0], inc[-1])
-        sl = slice(lo, hi + 1)
-        ax.plot(t[sl], f_des[sl], drawstyle="steps-post", label="desired f_des")
-        ax.plot(t[sl], f_act[sl], lw=1.0, label="actual |GRF| of pushing foot")
-        shade_dsp(ax, lo, hi + 1)
-        ax.legend(fontsize=8)
-        if inc.size < 3:
-            ax.text(0.02, 0.95, "only one complete step", transform=ax.transAxes, fontsize=8,
-                    va="top", color="0.4")
-    else:
-        _empty(ax, "fewer than two steps: no two-step window")
-    ax.set_xlabel("time, s")
-    ax.set_ylabel("push force, N")
-
-    # (e) one landing + double support (LIP, DSP): both legs' ground reactions, the paper's Fig. 7e
-    ax = axs[4]
-    runs = [r for r in _runs((phase == LIP_PHASE) | (phase == DSP_PHASE)) if r[1] < t.size]  # complete ones
-    pushed = [r for r in runs if (f_des[r[0]:r[1]] > 0).any()]
-    pick = (pushed or runs or [None])[-1]
-    if pick is None:
-        _empty(ax, "no double support recorded")
-    else:
-        a, b = pick
-        b = min(b + 1, t.size)  # include the frame that ends it
-        tm = (t[a:b] - t[a]) * 1e3
-        lead = _series(frames, "stance").astype(int)[a]  # the landing leg leads
-        ff = np.linalg.norm(np.asarray(_frame_field(frames, "foot_force"))[a:b, 0], axis=-1)  # (n, 2)
-        ax.plot(tm, f_des[a:b], drawstyle="steps-post", color="k", lw=1.0, label="desired push f_des")
-        ax.plot(tm, ff[:, lead], "o-", ms=2.5, label="leading foot |GRF|")
-        ax.plot(tm, ff[:, 1 - lead], "s-", ms=2.5, label="trailing foot |GRF|")
-        for r0, r1 in _runs(phase[a:b] == DSP_PHASE):
-            ax.axvspan(tm[r0], tm[min(r1, len(tm) - 1)], color="C2", alpha=0.12, lw=0)
-        ax.legend(fontsize=8)
-        ax.set_xlabel(f"time from the landing at t = {t[a]:.2f} s, ms (DSP shaded)")
-        if b - a < 6:
-            ax.text(0.02, 0.95, f"only {b - a} frames in this DSP (recorded every "
-                    f"{dt_rec * 1e3:.0f} ms): raise output.record_hz", transform=ax.transAxes,
-                    fontsize=8, va="top", color="0.3")
-    ax.set_ylabel("force, N")
-
-    # (f) push direction error while pushing on a loaded foot
-    ax = axs[5]
-    try:
-        m = _series(frames, "out.push_loaded").astype(bool)
-    except (KeyError, AttributeError):
-        m = f_des > 0
-    if m.any():
-        ax.plot(t[m], dir_err[m], ".", ms=3)
-        ax.axhline(_nanmean(dir_err[m]), color="C1", lw=1, label=f"mean {_nanmean(dir_err[m]):.1f} deg")
-        ax.legend(fontsize=8)
-    else:
-        _empty(ax, "no push recorded (f_des = 0 throughout)")
-    ax.set_xlabel("time, s")
-    ax.set_ylabel("angle(GRF, P->O), deg")
-    fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(path)
-    return path

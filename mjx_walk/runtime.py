@@ -1,6 +1,7 @@
-"""Process set-up, done once by the entry points: the cache root, XLA flags, quiet imports, and
-where native (C++) log lines go. Nothing here imports JAX or MuJoCo at module import time, so
-``mjx-walk --help`` stays fast.
+"""Process set-up, done once by the entry point (:func:`setup`, from ``mjx_walk.cli.main``): quiet
+imports, XLA flags, where native (C++) log lines go, and the caches under one root, which the
+first :class:`~mjx_walk.engine.Engine` of the process turns on (:func:`engine_started`). Nothing
+here imports JAX or MuJoCo at module import time, so ``mjx-walk --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -25,6 +26,35 @@ def cache_root() -> str:
     cache), ``exec/`` (whole compiled programs, ``mjx_walk.aot``), ``logs/`` (native log lines)."""
     return os.path.abspath(os.environ.get("MJX_WALK_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "mjx_walk"))
+
+
+_CACHES_WANTED = False  # set by setup(): the first engine turns the caches on
+
+
+def setup(verbose: bool = False, console: bool = True) -> str | None:
+    """The process set-up of a command (call once, before JAX starts): quiet Python logs, the GPU's
+    XLA flags, native log lines to a file under ``<cache root>/logs`` (``console`` and not
+    ``verbose``; its path is returned, None otherwise), and the caches for the first engine."""
+    global _CACHES_WANTED
+    quiet_python_logs()
+    xla_gpu_defaults()
+    _CACHES_WANTED = True
+    if not console or verbose:
+        return None
+    try:
+        log = native_log_path()
+        divert_native_stderr(log)
+    except OSError:
+        return None
+    return log
+
+
+def engine_started() -> None:
+    """Called by each new engine: turns on the caches the set-up asked for (once per process)."""
+    global _CACHES_WANTED
+    if _CACHES_WANTED:
+        _CACHES_WANTED = False
+        enable_compilation_cache()
 
 
 def enable_compilation_cache(root: str | None = None) -> str:
@@ -105,12 +135,9 @@ def quiet_stdout():
 
 
 def xla_gpu_defaults() -> str:
-    """XLA flags for the GPU unless the user set them: the autotuner off (docs/benchmarks.md).
-
-    With XLA's default autotuning, compiling a rollout on an H100 took minutes for some programs
-    (physics only at 32 768 walkers, twice; the ls_iterations = 2 walker) and ~10 s with
-    ``--xla_gpu_autotune_level=0``, at the same speed within 1 %. Set
-    ``XLA_FLAGS=--xla_gpu_autotune_level=4`` to get XLA's default back. No effect on CPUs.
+    """XLA flags for the GPU unless the user set them: the autotuner off, which compiles in
+    seconds rather than minutes at the same speed (docs/benchmarks.md, "Measurements behind code
+    choices"). ``XLA_FLAGS=--xla_gpu_autotune_level=4`` gets XLA's default back. No effect on CPUs.
     """
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_gpu_autotune_level" not in flags:

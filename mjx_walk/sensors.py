@@ -69,7 +69,7 @@ class RobotIndex:
 
 def contact_slot_geoms_traced(m: mujoco.MjModel) -> np.ndarray:
     """(ncon, 2) geom pair of every MJX contact slot, read from one jitted ``mjx.forward``."""
-    mx = mjx.put_model(m, impl="jax")
+    mx = mjx.put_model(m, device=jax.local_devices()[0], impl="jax")
     dx = mjx.make_data(mx, impl="jax")
     dx = jax.jit(mjx.forward)(mx, dx.replace(qpos=jnp.asarray(m.key_qpos[0])))
     return np.asarray(dx._impl.contact.geom)

@@ -25,6 +25,17 @@ def register(sub) -> None:
     s.add_argument("--devices", type=inputs.devices, default=None, metavar="N|all",
                    help="shard each chunk's walkers over the first N local devices (default: "
                         "one; a chunk is padded to a multiple of N)")
+    m = s.add_argument_group(
+        "several processes (hosts) sharing DIR on one file system",
+        "process P of N runs the chunks k with k % N == P; the rows of all are read as one sweep "
+        "(docs/architecture.md, 'Several hosts'). Defaults from $MJX_WALK_PROCESS_ID, "
+        "$MJX_WALK_NUM_PROCESSES and $JAX_COORDINATOR_ADDRESS.")
+    m.add_argument("--num-processes", type=inputs.count(1), metavar="N", help="processes sharing the sweep")
+    m.add_argument("--process-id", type=inputs.count(0), metavar="P", help="this process, 0..N-1")
+    m.add_argument("--coordinator", metavar="HOST:PORT|auto",
+                   help="call jax.distributed.initialize with this coordinator (process 0's host) "
+                        "and take N and P from JAX; 'auto': JAX's cluster detection (SLURM, "
+                        "Open MPI, ...). Not needed for the split itself: walkers never interact")
     s.add_argument("--base", metavar="CONFIG",
                    help="run the spec around this config instead of its own base (e.g. the same "
                         "robustness map for configs/paper.toml and a tuned config)")
@@ -52,6 +63,7 @@ def cmd_sweep(a) -> int:
     if a.batch is not None and a.batch < 1:
         print("mjx-walk sweep: --batch must be >= 1", file=sys.stderr)
         return 2
+    process_id, num_processes = (0, 1) if a.dry_run else processes(a)  # before JAX starts
     try:
         if a.base is not None and not os.path.isfile(a.base):
             raise sweep.SpecError(f"--base: config file not found: {a.base}")
@@ -74,13 +86,12 @@ def cmd_sweep(a) -> int:
         return 0
     from mjx_walk import engine
 
-    engine.enable_compilation_cache()
     try:
         from mjx_walk.progress import Reporter
 
         res = sweep.run_sweep(spec, a.out, batch=a.batch, resume=a.resume,
                               progress=Reporter(quiet=getattr(a, "quiet", False)),
-                              devices=a.devices)
+                              devices=a.devices, process_id=process_id, num_processes=num_processes)
     except engine.DeviceError as e:  # before the sweep claims anything but its folder
         print(f"mjx-walk sweep: {e}", file=sys.stderr)
         return 2
@@ -109,6 +120,46 @@ def cmd_sweep(a) -> int:
     return 0
 
 
+def processes(a) -> tuple[int, int]:
+    """This process's id and the process count, from the flags, else the environment; with a
+    coordinator, ``jax.distributed.initialize`` first and both from JAX (``UsageError`` when the
+    two disagree or are incomplete)."""
+    from mjx_walk.cli import UsageError
+
+    def env_int(name):
+        v = os.environ.get(name)
+        if v is None or v == "":
+            return None
+        if not v.isdigit():
+            raise UsageError(f"${name}={v!r}: expected an integer >= 0")
+        return int(v)
+
+    pid = a.process_id if getattr(a, "process_id", None) is not None else env_int("MJX_WALK_PROCESS_ID")
+    nproc = a.num_processes if getattr(a, "num_processes", None) is not None else env_int("MJX_WALK_NUM_PROCESSES")
+    coord = getattr(a, "coordinator", None) or os.environ.get("JAX_COORDINATOR_ADDRESS") or None
+    if coord is not None:
+        import jax
+
+        kw = {} if coord == "auto" else {"coordinator_address": coord, "num_processes": nproc,
+                                         "process_id": pid}
+        if coord != "auto" and (pid is None or nproc is None):
+            raise UsageError("--coordinator HOST:PORT needs --num-processes and --process-id (or "
+                             "$MJX_WALK_NUM_PROCESSES, $MJX_WALK_PROCESS_ID), or 'auto'")
+        jax.distributed.initialize(**kw)
+        # Each process runs its own chunks on its own devices: the model and the constants live
+        # on a local device (JAX's default, jax.devices()[0], is process 0's).
+        jax.config.update("jax_default_device", jax.local_devices()[0])
+        pid, nproc = jax.process_index(), jax.process_count()
+    if pid is None and nproc is None:
+        return 0, 1
+    if pid is None or nproc is None:
+        raise UsageError("--process-id and --num-processes go together (a process of a sweep "
+                         "shared by several)")
+    if not 0 <= pid < nproc:
+        raise UsageError(f"--process-id {pid}: must be below --num-processes {nproc}")
+    return pid, nproc
+
+
 def _resume_hint(a) -> tuple[int, str]:
     """Finished chunk files in ``a.out`` and the command that resumes the sweep."""
     import shlex
@@ -121,6 +172,9 @@ def _resume_hint(a) -> tuple[int, str]:
         cmd += ["--base", a.base]
     if getattr(a, "devices", None) is not None:
         cmd += ["--devices", str(a.devices)]
+    for flag in ("num_processes", "process_id", "coordinator"):
+        if getattr(a, flag, None) is not None:
+            cmd += [f"--{flag.replace('_', '-')}", str(getattr(a, flag))]
     return kept, shlex.join(cmd)
 
 

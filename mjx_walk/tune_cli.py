@@ -112,7 +112,6 @@ def cmd_tune(a) -> int:
     from mjx_walk import engine
     from mjx_walk.progress import Reporter
 
-    engine.enable_compilation_cache()
     try:
         res = tune.run_tune(spec, a.out, resume=a.resume, devices=a.devices,
                             progress=Reporter(quiet=getattr(a, "quiet", False)))

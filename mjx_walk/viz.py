@@ -1,4 +1,5 @@
-"""Rerun logging of recorded walker trajectories, a default blueprint, and a MuJoCo PNG strip.
+"""Rerun logging of recorded walker trajectories and a default blueprint (the MuJoCo PNG strip
+of frames is :mod:`mjx_walk.render`).
 
 Entity layout of one recording (``<id>`` is the walker's number: its index in a config run, its
 ``walker`` column in a sweep)::
@@ -18,19 +19,18 @@ Entity layout of one recording (``<id>`` is the walker's number: its index in a 
 
 Timelines: ``sim_time`` (duration, s) and ``step`` (the controller's step index i).
 
-Rerun is imported inside functions only; :func:`render_frames` needs MuJoCo (and Pillow) only.
+Rerun is imported inside functions only.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from mjx_walk.control.state import DSP, PHASE_NAMES
+from mjx_walk.control.state import DSP
 
 FORCE_SCALE = 1.0 / 500.0  # arrow length per newton (1 m per 500 N)
 PUSH_DIR_LENGTH = 0.3  # length of the desired-direction arrow, m
@@ -115,14 +115,6 @@ def pose_stride(t, max_hz: float = MAX_POSE_HZ) -> int:
     if dt <= 0:
         return 1
     return max(1, math.ceil((1.0 / dt) / max_hz - 1e-6))
-
-
-def step_starts(step) -> np.ndarray:
-    """Indices of the first recorded frame of each step index (frame 0 included)."""
-    step = np.asarray(step)
-    if step.size == 0:
-        return np.zeros(0, int)
-    return np.concatenate([[0], np.nonzero(np.diff(step) != 0)[0] + 1])
 
 
 def _names(m, obj, n) -> list[str]:
@@ -294,37 +286,31 @@ def _send_points(rec, path, t, step, points: list) -> None:
 
 
 def series_values(fr) -> tuple[dict, dict]:
-    """The scalar series of one walker's frames: (per-frame dict, per-step dict with ``_index``)."""
+    """The scalar series of one walker's frames: (per-frame dict, per-step dict of ``(frame
+    indices, values)``); the Fig. 7 ones from :func:`mjx_walk.fig7.signals`."""
+    from mjx_walk import fig7
+
+    s = fig7.signals(fr, walker=None)
     o = fr.out
-    phase = np.asarray(fr.phase)
-    stance = np.asarray(fr.stance)
-    n = phase.shape[0]
-    trail = 1 - stance
-    grf_trail = np.asarray(fr.foot_force)[np.arange(n), trail]
-    pushing = (phase == DSP) & (np.asarray(o.f_des) > 0)
+    grf_trail = s.trailing_grf
     per_frame = {
-        "speed/target": fr.v_target, "speed/actual": fr.v_torso,
-        "push/commanded": o.f_des, "push/actual": o.f_push_actual,
-        "push/actual_forward": np.where(pushing, grf_trail[:, 1], 0.0),
-        "push/actual_vertical": np.where(pushing, grf_trail[:, 2], 0.0),
-        "push/dir_err_deg": np.degrees(o.push_dir_err), "tar_deg": np.degrees(o.tar),
-        "phase": phase, "stance": stance,
+        "speed/target": s.v_target, "speed/actual": s.v_torso,
+        "push/commanded": s.f_des, "push/actual": s.f_push,
+        "push/actual_forward": np.where(s.pushing, grf_trail[:, 1], 0.0),
+        "push/actual_vertical": np.where(s.pushing, grf_trail[:, 2], 0.0),
+        "push/dir_err_deg": s.dir_err_deg, "tar_deg": np.degrees(o.tar),
+        "phase": s.phase, "stance": s.stance,
         "torso_err_deg": np.degrees(o.torso_err), "pelvis_err_deg": np.degrees(o.pelvis_err),
         "f_lead": o.f_lead, "swing_s": o.swing_s, "torso_height": np.asarray(fr.torso_com)[:, 2],
         "torque": o.ctrl,
     }
     per_frame = {k: np.asarray(v, np.float64) for k, v in per_frame.items()}
-    starts = step_starts(fr.step)
-    step = np.asarray(fr.step)
-    v_t = np.asarray(fr.v_target, np.float64)
-    later = starts[1:]  # touchdowns seen in the recording (step >= 1 values are meaningful)
-    prev_mean = np.array([v_t[step == step[k] - 1].mean() if np.any(step == step[k] - 1) else np.nan
-                          for k in later])
+    later = s.touchdowns  # touchdowns seen in the recording (step >= 1 values are meaningful)
     per_step = {
-        "f_step": (starts, np.asarray(fr.f_step, np.float64)[starts]),
-        "step_length": (later, np.asarray(fr.step_length, np.float64)[later]),
-        "speed/step_avg": (later, np.asarray(fr.v_step, np.float64)[later]),
-        "speed/step_target": (later, prev_mean),
+        "f_step": (s.starts, s.f_step[s.starts]),
+        "step_length": (later, s.step_length[later]),
+        "speed/step_avg": (later, s.v_step[later]),
+        "speed/step_target": (later, s.step_target()),
     }
     return per_frame, per_step
 
@@ -523,93 +509,3 @@ def save_rrd(path: str, mj_model, walkers, **kw) -> list[dict]:
     rec.flush()
     rec.disconnect()
     return out
-
-
-# --------------------------------------------------------------------------- MuJoCo PNG strip
-
-def _renderer_context():
-    """Make sure MuJoCo's Renderer gets a headless-capable GL context (EGL without a display)."""
-    from mujoco.rendering.classic import gl_context
-
-    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
-        return None
-    cur = getattr(gl_context, "GLContext", None)
-    if cur is not None and "egl" in (getattr(cur, "__module__", "") or ""):
-        return None
-    if cur is not None and ("osmesa" in cur.__module__):
-        return None
-    from mujoco.egl import GLContext as EGLContext
-
-    old = cur
-    gl_context.GLContext = EGLContext
-    return old
-
-
-def render_frames(mj_model, frames, path: str, every: int = 10, *, walker: int = 0,
-                  width: int = 640, height: int = 480, camera: str = "side", columns: int = 6,
-                  zoom: float = 1.45, label: bool = True, max_tiles: int = 24) -> list[int]:
-    """Render every ``every``-th recorded frame with MuJoCo's renderer and tile them into one PNG.
-
-    ``frames``: an ``engine.Frame`` with leaves ``(n_frames, R, ...)`` (``walker`` picks one) or
-    ``(n_frames, ...)``. Uses ``frames.qpos`` (+ ``mj_forward``) and the model camera ``camera``
-    with its field of view narrowed by ``zoom`` (on a copy of the model). At most ``max_tiles``
-    tiles (the stride grows if needed). Returns the frame indices drawn.
-    """
-    import copy
-
-    import mujoco
-    from PIL import Image, ImageDraw, ImageFont
-
-    qpos = np.asarray(frames.qpos)
-    t = np.asarray(frames.t)
-    phase = np.asarray(frames.phase)
-    if qpos.ndim == 3:
-        qpos, t, phase = qpos[:, walker], t[:, walker], phase[:, walker]
-    n = qpos.shape[0]
-    every = max(1, int(every))
-    if n > every * max_tiles:
-        every = math.ceil(n / max_tiles)
-    idx = list(range(0, n, every))
-    if n and idx[-1] != n - 1 and len(idx) < max_tiles:
-        idx.append(n - 1)
-    cam_id = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_CAMERA, camera) if camera else -1
-    if cam_id >= 0 and zoom and zoom != 1.0:
-        mj_model = copy.copy(mj_model)
-        half = math.radians(float(mj_model.cam_fovy[cam_id])) / 2
-        mj_model.cam_fovy[cam_id] = math.degrees(2 * math.atan(math.tan(half) / zoom))
-    old = _renderer_context()
-    try:
-        renderer = mujoco.Renderer(mj_model, height, width)
-    finally:
-        if old is not None:
-            from mujoco.rendering.classic import gl_context
-
-            gl_context.GLContext = old
-    data = mujoco.MjData(mj_model)
-    cam = cam_id
-    try:
-        font = ImageFont.load_default(size=max(12, height // 24))
-    except TypeError:  # Pillow < 10.1
-        font = ImageFont.load_default()
-    tiles = []
-    try:
-        for i in idx:
-            data.qpos[:] = qpos[i]
-            mujoco.mj_forward(mj_model, data)
-            renderer.update_scene(data, camera=cam)
-            img = Image.fromarray(renderer.render())
-            if label:
-                ph = PHASE_NAMES[int(phase[i])] if 0 <= int(phase[i]) < len(PHASE_NAMES) else "?"
-                ImageDraw.Draw(img).text((8, 8), f"t = {float(t[i]):.2f} s  {ph}", fill=(255, 255, 255),
-                                          font=font)
-            tiles.append(img)
-    finally:
-        renderer.close()
-    cols = max(1, min(columns, len(tiles)))
-    rows = math.ceil(len(tiles) / cols) if tiles else 1
-    sheet = Image.new("RGB", (cols * width, rows * height), (0, 0, 0))
-    for j, img in enumerate(tiles):
-        sheet.paste(img, ((j % cols) * width, (j // cols) * height))
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    sheet.save(path)
-    return idx

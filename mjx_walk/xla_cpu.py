@@ -15,9 +15,8 @@ reproducer in ``tests/test_xla_cpu.py``). It needs a batch large enough for the 
 ``use_cpu_cholesky("auto")`` (the default, called by ``Engine``) lowers ``cholesky_p`` on the CPU
 to :func:`loop_cholesky` (plain XLA ops in a 27-step loop, no custom call, no thread pool of its
 own) for batches of more than ``LAPACK_MAX_BATCH`` matrices, and keeps LAPACK up to it, where no
-hang was ever seen (the reproducer runs at 4-64 matrices, the smallest hung program had 64
-walkers, every test and sweep batch of 2-36 walkers ran) and where LAPACK is 1.8-2.3 x faster
-(physics alone on the 2-core CPU: 10.5 vs 5.8 k steps/s at 4 walkers, 16.3 vs 7.0 k at 16).
+hang was ever seen and where LAPACK is faster (the measurements behind the threshold:
+docs/benchmarks.md, "Measurements behind code choices").
 ``"xla"`` uses the loop at every batch, ``"lapack"`` JAX's own lowering at every batch. GPUs are
 not affected (their lowering is cuSOLVER's). The choice is process-wide (a JAX lowering rule)
 and applies to programs compiled after it.

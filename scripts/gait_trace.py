@@ -8,7 +8,6 @@ windows (duration, TAR at start and end, end cause), step length against the law
 from __future__ import annotations
 
 import argparse
-import json
 import os
 
 import numpy as np

@@ -34,3 +34,14 @@ def recorded_walk():
     eng = engine_mod.Engine(cfg)
     res = eng.run(eng.batch_params(cfg), 4.0, record=2, record_hz=1000.0)
     return cfg, eng, res
+
+
+@pytest.fixture
+def sweep_rows():
+    """Four synthetic sweep rows (walker, seed, one swept gain, two metrics), for choosing rows."""
+    return [
+        {"walker": 0, "seed": 10, "controller.k1": 10.0, "fell": True, "speed_err_rms": float("nan")},
+        {"walker": 1, "seed": 11, "controller.k1": 20.0, "fell": False, "speed_err_rms": 0.05},
+        {"walker": 2, "seed": 12, "controller.k1": 30.0, "fell": False, "speed_err_rms": 0.02},
+        {"walker": 3, "seed": 13, "controller.k1": 40.0, "fell": True, "speed_err_rms": 0.01},
+    ]

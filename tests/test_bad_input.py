@@ -168,15 +168,16 @@ def _row(k1: float) -> dict:
 def make_sweep_dir(out: Path, text: str = SPEC, batch: int = 2) -> sweep.Spec:
     """A finished sweep folder with synthetic rows (no simulation)."""
     spec = sweep.parse_spec(text)
-    (out / "chunks").mkdir(parents=True)
+    store = sweep.SweepStore(out)
+    store.chunks.mkdir(parents=True)
     ws = spec.walkers()
     for k in range(math.ceil(len(ws) / batch)):
         part = ws[k * batch:(k + 1) * batch]
         rows = [_row(spec.walker_values(w.index)["controller.k1"]) for w in part]
-        sweep.write_parquet_atomic(sweep.rows_table(spec, part, rows, k), sweep.chunk_path(out, k))
+        store.write_chunk(k, sweep.rows_table(spec, part, rows, k))
     man = sweep.new_manifest(spec, batch, git={})
     man["status"] = "complete"
-    sweep.write_json_atomic(out / "manifest.json", man)
+    store.write_manifest(man)
     return spec
 
 

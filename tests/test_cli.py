@@ -4,10 +4,9 @@ import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
-from mjx_walk import cli, config, configio, sweep
+from mjx_walk import cli, config, configio
 
 
 def run_cli(*args, cwd=None):
@@ -142,11 +141,6 @@ def test_help_and_version_are_fast():
     assert float(r.stdout.strip().splitlines()[-1]) < 1.0
     v = run_cli("--version")
     assert v.returncode == 0 and v.stdout.startswith("mjx_walk ") and "jax" in v.stdout
-
-
-def test_json_safe_writes_null():
-    assert sweep.json_safe({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float32(2.5)}) == \
-        {"a": None, "b": [1.0, None], "c": 2.5}
 
 
 def test_xla_gpu_defaults_respect_the_users_flags(monkeypatch):

@@ -43,7 +43,7 @@ def test_diverged_walker_is_flagged_and_withheld(runs):
     kept = {"time", "t_diverged"}
     assert all(math.isnan(v) for k, v in floats.items() if k not in kept), floats
     assert "diverged" in row["missing"]
-    from mjx_walk.sweep import json_safe
+    from mjx_walk.atomic import json_safe
 
     json.dumps(json_safe(row), allow_nan=False)  # standard JSON: null, never NaN or garbage
 

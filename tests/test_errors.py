@@ -4,11 +4,12 @@ UserError into one line on stderr and exit status 2; the one did-you-mean sugges
 import pytest
 
 from mjx_walk import cli, configio, engine, inputs, ledger, report, sweep, tune, view_cli
+from mjx_walk.sweep import select
 from mjx_walk.errors import UserError, did_you_mean
 
 CLASSES = [configio.ConfigError, sweep.SpecError, sweep.SweepError, tune.TuneSpecError, tune.TuneError,
            report.ReportError, ledger.LedgerError, inputs.InputError, engine.DeviceError,
-           view_cli.ViewError, cli.UsageError]
+           view_cli.ViewError, cli.UsageError, select.SelectError]
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)

@@ -1,7 +1,6 @@
 """Orientation laws (eq. 14-22) against numpy references."""
 
 import numpy as np
-import pytest
 
 from mjx_walk.control import posture
 

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
-from types import SimpleNamespace
 
-import numpy as np
 import pytest
 
 from mjx_walk import cli, report, sweep
@@ -31,15 +29,16 @@ def fake_sweep(tmp_path, text, metric_fn, batch=4):
     """A sweep directory with synthetic rows (no simulation): metric_fn(values, replica) -> dict."""
     spec = sweep.parse_spec(text)
     out = tmp_path / "sw"
-    (out / "chunks").mkdir(parents=True)
+    store = sweep.SweepStore(out)
+    store.chunks.mkdir(parents=True)
     man = sweep.new_manifest(spec, batch)
     ws = spec.walkers()
     for k in range(math.ceil(len(ws) / batch)):
         part = ws[k * batch:(k + 1) * batch]
         rows = [metric_fn(spec.walker_values(w.index), w.replica) for w in part]
-        sweep.write_parquet_atomic(sweep.rows_table(spec, part, rows, k), sweep.chunk_path(out, k))
+        store.write_chunk(k, sweep.rows_table(spec, part, rows, k))
     man["status"] = "complete"
-    sweep.write_json_atomic(out / "manifest.json", man)
+    store.write_manifest(man)
     return spec, out
 
 
@@ -116,45 +115,6 @@ def test_one_axis_gives_a_line_plot_and_bad_axis_names_exit_2(tmp_path, capsys):
     assert cli.main(["report", str(tmp_path / "nowhere")]) == 2
 
 
-# --------------------------------------------------------------------------- Fig. 7
-
-
-def fake_frames(n=600, steps=True, dt=0.01):
-    """A walking-like trajectory: a step every 0.5 s, DSP with a push in its first 0.1 s."""
-    t = np.arange(n) * dt
-    step = (t // 0.5).astype(int) if steps else np.zeros(n, int)
-    in_step = t % 0.5
-    phase = np.where(in_step < 0.12, 3, 0) if steps else np.zeros(n, int)
-    f_des = np.where((phase == 3) & (in_step < 0.1), 60.0 + step, 0.0)
-    col = lambda a: np.asarray(a)[:, None]  # (n_frames, n_recorded=1)
-    out = SimpleNamespace(f_des=col(f_des), f_push_actual=col(f_des * 0.9 + 2),
-                          push_dir_err=col(np.where(f_des > 0, 0.1, 0.0)))
-    stance = step % 2
-    foot = np.zeros((n, 1, 2, 3))
-    foot[np.arange(n), 0, stance, 2] = 250.0  # the leading foot carries the weight
-    foot[np.arange(n), 0, 1 - stance, 2] = np.where(phase == 3, f_des * 0.9, 0.0)  # the pushing foot
-    return SimpleNamespace(t=col(t), step=col(step), phase=col(phase), v_target=col(0.5 + 0 * t),
-                           v_torso=col(0.5 + 0.05 * np.sin(6 * t)), v_step=col(0.48 + 0.01 * step),
-                           step_length=col(0.3 + 0.001 * step), f_step=col(60.0 + step),
-                           stance=col(stance), foot_force=foot, out=out)
-
-
-@pytest.mark.parametrize("kind", ["walking", "no_steps", "none", "npz_mapping"])
-def test_fig7_draws_all_panels_or_notes(tmp_path, kind):
-    from mjx_walk import config
-
-    cfg = config.load(None, [])
-    frames = {"walking": fake_frames(), "no_steps": fake_frames(steps=False), "none": None,
-              "npz_mapping": None}[kind]
-    if kind == "npz_mapping":  # flat names as `mjx-walk run` saves trajectory.npz
-        fr = fake_frames(n=40)
-        frames = {k: getattr(fr, k) for k in ("t", "step", "phase", "v_target", "v_torso", "v_step",
-                                              "step_length", "f_step", "stance", "foot_force")}
-        frames.update({f"out.{k}": getattr(fr.out, k) for k in ("f_des", "f_push_actual", "push_dir_err")})
-    p = report.fig7(frames, cfg, tmp_path / "fig7.png")
-    assert p.read_bytes()[:8] == PNG and p.stat().st_size > 20000
-
-
 # --------------------------------------------------------------------------- spoiled chunks
 
 
@@ -170,7 +130,7 @@ def test_a_bad_chunk_is_named_and_skipped(tmp_path, capsys, spoil):
     import pyarrow.parquet as pq
 
     spec, out = fake_sweep(tmp_path, GRID, grid_metrics)  # 24 walkers in 6 chunks of 4
-    bad = sweep.chunk_path(out, 2)
+    bad = sweep.SweepStore(out).chunk_path(2)
     if spoil == "truncated":  # a copy cut short
         bad.write_bytes(bad.read_bytes()[: bad.stat().st_size // 2])
     elif spoil == "garbage":
@@ -200,8 +160,8 @@ def test_a_duplicate_chunk_is_not_counted_twice(tmp_path, capsys):
     capsys.readouterr()
     # copies that sort before and after the original; one under another chunk's name would be
     # caught the same way (its walker ids are already read)
-    shutil.copy(sweep.chunk_path(out, 0), out / "chunks" / "chunk-00000 (copy).parquet")
-    shutil.copy(sweep.chunk_path(out, 3), out / "chunks" / "chunk-00003.parquet.bak.parquet")
+    shutil.copy(sweep.SweepStore(out).chunk_path(0), out / "chunks" / "chunk-00000 (copy).parquet")
+    shutil.copy(sweep.SweepStore(out).chunk_path(3), out / "chunks" / "chunk-00003.parquet.bak.parquet")
     assert cli.main(["report", str(out)]) == 0
     cap = capsys.readouterr()
     assert "24 walkers" in cap.out and "partial" not in cap.out

@@ -109,3 +109,28 @@ def test_enable_compilation_cache_bounds_both_cache_folders(tmp_path, monkeypatc
         aot._DIR = old  # not set_dir: that would trim the real store to this test's bound
     assert sorted(f for f in os.listdir(jax_dir) if f.endswith("-cache")) == ["jit_f-2-cache", "jit_f-3-cache"]
     assert sorted(os.listdir(exec_dir)) == ["3.exe", "new.tmp"]
+
+
+def test_setup_once_then_the_first_engine_turns_the_caches_on(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(runtime, "enable_compilation_cache", lambda root=None: calls.append(root))
+    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    monkeypatch.setattr(runtime, "_CACHES_WANTED", False)
+    runtime.engine_started()
+    assert calls == []  # no set-up (a library user, a test): the engine leaves the caches alone
+    assert runtime.setup(console=False) is None  # not the console script: no log file
+    assert "--xla_gpu_autotune_level=0" in os.environ["XLA_FLAGS"]
+    runtime.engine_started()
+    runtime.engine_started()
+    assert calls == [None]  # once per process, at the first engine
+    monkeypatch.setenv("MJX_WALK_CACHE", str(tmp_path))
+    code = ("import os, sys; from mjx_walk import runtime; log = runtime.setup(); "
+            "os.write(2, b'native\\n'); print(log)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       env=dict(os.environ, MJX_WALK_CACHE=str(tmp_path)))
+    assert r.returncode == 0, r.stderr
+    log = r.stdout.strip()
+    assert log.startswith(str(tmp_path / "logs")) and open(log).read() == "native\n"
+    r = subprocess.run([sys.executable, "-c", code.replace("runtime.setup()", "runtime.setup(verbose=True)")],
+                       capture_output=True, text=True, timeout=60, env=dict(os.environ, MJX_WALK_CACHE=str(tmp_path)))
+    assert r.stdout.strip() == "None" and r.stderr == "native\n"

@@ -395,14 +395,16 @@ def test_ctrl_c_discards_the_chunk_being_written_and_says_how_to_resume(eng, tmp
     chunks = out / "chunks"
     monkeypatch.setenv(sweep.COMMIT_DELAY_ENV, "0.5")
     monkeypatch.setattr(engine_mod, "Engine", lambda cfg, devices=None: eng)  # the CLI's engine: this one
-    real_write = sweep.write_parquet_atomic
+    from mjx_walk.sweep import store as sweep_store
+
+    real_write = sweep_store.write_parquet_atomic
 
     def write(table, final):
         if final.name == "chunk-00001.parquet":  # Ctrl-C lands in the sleep before the rename
             threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
         real_write(table, final)
 
-    monkeypatch.setattr(sweep, "write_parquet_atomic", write)
+    monkeypatch.setattr(sweep_store, "write_parquet_atomic", write)  # what the store writes with
     # Python's own SIGINT handler, also when the suite was started with SIGINT ignored (a shell's
     # background job, nohup): Ctrl-C is what this test sends
     old_handler = signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -419,7 +421,7 @@ def test_ctrl_c_discards_the_chunk_being_written_and_says_how_to_resume(eng, tmp
     assert not list(out.glob(".manifest.json.*"))
     man = json.loads((out / "manifest.json").read_text())
     assert man["status"] == "running" and list(man["chunk_timings"]) == ["00000"]
-    monkeypatch.setattr(sweep, "write_parquet_atomic", real_write)
+    monkeypatch.setattr(sweep_store, "write_parquet_atomic", real_write)
     res = sweep.run_sweep(sweep.load_spec(spec), out, resume=True, engine=eng)
     assert res.skipped == [0] and res.ran == [1, 2]
     assert sorted(ds.dataset(str(chunks)).to_table().column("walker").to_pylist()) == list(range(12))
@@ -430,6 +432,7 @@ def test_view_reproduces_the_stored_rows_exactly(swept, eng, tmp_path, monkeypat
     layout, each in another lane than in the sweep: 1 was lane 1 of chunk 0, 4 lane 0 of chunk 1)
     and every metric equals the stored row bit for bit; the CLI says so."""
     from mjx_walk import view_cli
+    from mjx_walk.sweep.select import row_config
 
     s, out, _, _ = swept
     monkeypatch.setattr(engine_mod, "Engine", lambda cfg: eng)  # view's engine: this one
@@ -445,7 +448,7 @@ def test_view_reproduces_the_stored_rows_exactly(swept, eng, tmp_path, monkeypat
     for w in (1, 4):
         assert f"walker {w}: the sweep's row reproduced exactly" in err, err
     # the same through the Python functions, value by value
-    jobs = [(w, view_cli.row_config(man, by_id[w]), 0) for w in (1, 4)]
+    jobs = [(w, row_config(man, by_id[w]), 0) for w in (1, 4)]
     got = view_cli.simulate(jobs, man["duration_s"], log=lambda m: None, batch=man["chunk_size"],
                             engine_=eng)
     for (w, _, _, row) in got:
@@ -494,3 +497,82 @@ def test_base_override_runs_the_spec_around_another_config(tmp_path, capsys):
     rc = cli.main(["sweep", str(ROOT / "sweeps/robust_slope.toml"), "--out", str(tmp_path / "o"),
                    "--base", str(tmp_path / "nope.toml"), "--dry-run"])
     assert rc == 2 and "--base: config file not found" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- several processes
+
+
+def test_a_sweep_shared_by_two_processes_has_the_rows_of_one(swept, eng, tmp_path):
+    """Process 1 of 2, then process 0 of 2, into one folder: each runs its own chunks
+    (k % 2 == id), keeps its own record, and the rows are those of the one-process sweep, bit for
+    bit (same engine, same chunk layout)."""
+    s, out1, _, _ = swept
+    out = tmp_path / "shared"
+    r1 = sweep.run_sweep(s, out, batch=B, engine=eng, process_id=1, num_processes=2)
+    assert r1.ran == [1] and r1.manifest["process"] == 1
+    assert sweep.read_rows(out).column("walker").to_pylist() == [4]  # chunk 1 alone so far
+    r0 = sweep.run_sweep(s, out, batch=B, engine=eng, process_id=0, num_processes=2)
+    assert r0.ran == [0]
+    assert sweep.read_rows(out).equals(sweep.read_rows(out1))
+    store = sweep.SweepStore(out)
+    man = store.manifest()
+    assert man["processes"] == 2 and man["digest"] == s.digest()
+    recs = store.process_records()
+    assert [(r["process"], r["chunks"], r["status"], list(r["chunk_timings"])) for r in recs] == \
+        [(0, [0], "complete", ["00000"]), (1, [1], "complete", ["00001"])]
+    # a rerun finds its chunks done; another process count is refused, naming both
+    again = sweep.run_sweep(s, out, batch=B, engine=eng, process_id=0, num_processes=2)
+    assert again.ran == [] and again.skipped == [0]
+    with pytest.raises(sweep.SweepError, match="started by 2 process"):
+        sweep.run_sweep(s, out, batch=B, engine=eng, process_id=0, num_processes=3)
+    with pytest.raises(sweep.SweepError, match="0 <= id < count"):
+        sweep.run_sweep(s, out, batch=B, engine=eng, process_id=2, num_processes=2)
+    from mjx_walk import report
+
+    assert report.sweep_report(out).table_text == report.sweep_report(out1).table_text  # (NaN != NaN in .ranked)
+
+
+@pytest.mark.parametrize("args, env, msg", [
+    (["--process-id", "1"], {}, "go together"),
+    (["--num-processes", "2", "--process-id", "2"], {}, "must be below"),
+    ([], {"MJX_WALK_PROCESS_ID": "x1"}, "expected an integer"),
+    (["--coordinator", "localhost:1"], {}, "needs --num-processes"),
+])
+def test_bad_process_flags_exit_2(tmp_path, monkeypatch, capsys, args, env, msg):
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(TINY + '[[axis]]\nname = "scenario.init_speed"\nvalues = [0.3]\n')
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    assert cli.main(["sweep", str(spec), "--out", str(tmp_path / "o"), *args]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_two_processes_through_jax_distributed(tmp_path):
+    """Two `mjx-walk sweep` processes joined by jax.distributed (a coordinator on this host): each
+    runs its chunks on its own devices, and the folder holds the rows of a one-process sweep."""
+    import socket
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(TINY + 'batch = 2\n[[axis]]\nname = "scenario.init_speed"\nvalues = [0.3, 0.5]\n')
+    with socket.socket() as sk:
+        sk.bind(("localhost", 0))
+        port = sk.getsockname()[1]
+    out = tmp_path / "o"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "mjx_walk", "sweep", str(spec), "--out", str(out), "--quiet",
+           "--num-processes", "2", "--coordinator", f"localhost:{port}"]
+    procs = [subprocess.Popen(cmd + ["--process-id", str(p)], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for p in (0, 1)]
+    outs = [p.communicate(timeout=900) for p in procs]
+    for p, (_, err) in zip(procs, outs):
+        assert p.returncode == 0, err[-2000:]
+    one = tmp_path / "one"
+    r = subprocess.run([sys.executable, "-m", "mjx_walk", "sweep", str(spec), "--out", str(one), "--quiet"],
+                       env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert sweep.read_rows(out).equals(sweep.read_rows(one))
+    recs = sweep.SweepStore(out).process_records()
+    assert [r["chunks"] for r in recs] == [[0], [1]]
+    assert all(r["sessions"][-1]["device"] and r["status"] == "complete" for r in recs)

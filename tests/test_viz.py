@@ -14,6 +14,8 @@ import sys
 import numpy as np
 import pytest
 
+from mjx_walk import fig7
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PAPER = os.path.join(ROOT, "configs", "paper.toml")
 DUR = 1.0  # keep in step with the sweep fixture below (same batch shape -> one compile)
@@ -86,7 +88,7 @@ def test_quaternion_and_stride_helpers():
     np.testing.assert_array_equal(viz.wxyz_to_xyzw(q), [[0, 0, 0, 1], [0.1, 0.2, 0.3, 0.5]])
     assert viz.pose_stride(np.arange(100) * 0.001) == 17  # 1 kHz -> <= 60 Hz
     assert viz.pose_stride(np.arange(100) * 0.017) == 1
-    np.testing.assert_array_equal(viz.step_starts([0, 0, 1, 1, 1, 2]), [0, 2, 5])
+    np.testing.assert_array_equal(fig7.step_starts([0, 0, 1, 1, 1, 2]), [0, 2, 5])
 
 
 def test_geom_primitives_match_mujoco():
@@ -185,8 +187,6 @@ def test_body_poses_equal_trajectory(rrd, run):
 
 
 def test_series_equal_trajectory(rrd):
-    from mjx_walk import viz
-
     _, fr, data = rrd
 
     def series(name):
@@ -206,7 +206,7 @@ def test_series_equal_trajectory(rrd):
     assert v.shape == (fr.t.shape[0], 21)
     np.testing.assert_allclose(v, fr.out.ctrl, atol=1e-4)
     # Per-step series: one row per step index seen, at that step's first frame.
-    starts = viz.step_starts(fr.step)
+    starts = fig7.step_starts(fr.step)
     rows = data["/walkers/0/series/f_step"]["rows"]
     np.testing.assert_array_equal(rows["step"], fr.step[starts])
     np.testing.assert_allclose(_vals(rows["Scalars:scalars"])[:, 0], fr.f_step[starts], atol=1e-3)
@@ -234,37 +234,6 @@ def test_forces_logged_at_cop(rrd):
 
 # --------------------------------------------------------------------------- view: sweeps
 
-def _rows():
-    return [
-        {"walker": 0, "seed": 10, "controller.k1": 10.0, "fell": True, "speed_err_rms": float("nan")},
-        {"walker": 1, "seed": 11, "controller.k1": 20.0, "fell": False, "speed_err_rms": 0.05},
-        {"walker": 2, "seed": 12, "controller.k1": 30.0, "fell": False, "speed_err_rms": 0.02},
-        {"walker": 3, "seed": 13, "controller.k1": 40.0, "fell": True, "speed_err_rms": 0.01},
-    ]
-
-
-def test_select_rows():
-    from mjx_walk.view_cli import ViewError, compile_where, select_rows
-
-    ids = lambda rs: [r["walker"] for r in rs]  # noqa: E731
-    rows = _rows()
-    assert ids(select_rows(rows, best=2)) == [2, 1]
-    assert ids(select_rows(rows, worst=2)) == [0, 3]
-    assert ids(select_rows(rows, where="fell")) == [0, 3]
-    assert ids(select_rows(rows, where="not fell and controller.k1 >= 30")) == [2]
-    assert ids(select_rows(rows, where="not fell", best=1)) == [2]
-    assert ids(select_rows(rows, walker=[3, 1])) == [3, 1]
-    assert compile_where("abs(controller.k1 - 20) < 1", rows[0].keys())(rows[1])
-    with pytest.raises(ViewError, match="unknown column"):
-        select_rows(rows, where="nope > 1")
-    with pytest.raises(ViewError, match="may be called"):
-        compile_where("__import__('os')", rows[0].keys())
-    with pytest.raises(ViewError, match="not allowed"):
-        compile_where("fell[0]", rows[0].keys())
-    with pytest.raises(ViewError, match="no walker"):
-        select_rows(rows, walker=[9])
-    with pytest.raises(ViewError, match="choose walkers"):
-        select_rows(rows)
 
 
 def _write_sweep(d, rows, base_cfg):
@@ -284,33 +253,27 @@ def _write_sweep(d, rows, base_cfg):
     pq.write_table(pa.Table.from_pylist(rows[2:]), d / "chunks" / "chunk-00001.parquet")
 
 
-def test_sweep_manifest_and_row_config(tmp_path, run):
-    from mjx_walk.view_cli import ViewError, load_sweep, row_config
+def test_sweep_manifest_and_row_config(tmp_path, run, sweep_rows):
+    from mjx_walk.sweep.select import row_config
+    from mjx_walk.view_cli import ViewError, load_sweep
 
     with pytest.raises(ViewError, match="no manifest.json"):
         load_sweep(str(tmp_path))
     cfg = run[0]
-    _write_sweep(tmp_path, _rows(), cfg)
+    _write_sweep(tmp_path, sweep_rows, cfg)
     manifest, rows = load_sweep(str(tmp_path))
     assert [r["walker"] for r in rows] == [0, 1, 2, 3]
     c = row_config(manifest, rows[2], ["sim.planar=true"])
     assert c.controller.k1 == 30.0 and c.scenario.seed == 12 and c.sim.planar
     assert c.controller.k2 == cfg.controller.k2 and c.scenario.speed_profile == cfg.scenario.speed_profile
-    # Non-scalar axis values come as JSON text; the sweep's derived names are understood.
-    man = dict(manifest, axes=["scenario.speed_profile", "scenario.push.magnitude"])
-    row = {"walker": 7, "seed": 3, "scenario.speed_profile": "[[0.0, 0.4], [2.0, 0.6]]",
-           "scenario.push.magnitude": 50.0}
-    c = row_config(man, row)
-    assert c.scenario.speed_profile == ((0.0, 0.4), (2.0, 0.6)) and c.scenario.seed == 3
-    assert abs(np.hypot(c.scenario.push.force_x, c.scenario.push.force_y) - 50.0) < 1e-6
 
 
-def test_view_names_and_skips_a_truncated_or_duplicate_chunk(tmp_path, run, capsys):
+def test_view_names_and_skips_a_truncated_or_duplicate_chunk(tmp_path, run, sweep_rows, capsys):
     import shutil
 
     from mjx_walk.view_cli import load_sweep
 
-    _write_sweep(tmp_path, _rows(), run[0])
+    _write_sweep(tmp_path, sweep_rows, run[0])
     c = tmp_path / "chunks"
     shutil.copy(c / "chunk-00000.parquet", c / "copy.parquet")  # a stray duplicate
     (c / "chunk-00002.parquet").write_bytes((c / "chunk-00001.parquet").read_bytes()[:40])
@@ -330,12 +293,12 @@ def test_view_needs_a_sink_without_display(monkeypatch, capsys):
     assert "--save" in capsys.readouterr().err
 
 
-def test_view_sweep_walker_end_to_end(tmp_path, run, rrd):
+def test_view_sweep_walker_end_to_end(tmp_path, run, rrd, sweep_rows):
     """``mjx-walk view DIR --walker ID --save --png`` re-simulates that walker deterministically."""
     from mjx_walk import cli
 
     cfg = run[0]
-    rows = _rows()
+    rows = sweep_rows
     rows[1].update({"seed": cfg.scenario.seed, "controller.k1": cfg.controller.k1})  # = the fixture
     _write_sweep(tmp_path, rows, cfg)
     out, png = tmp_path / "sweep.rrd", tmp_path / "strip.png"
@@ -349,20 +312,3 @@ def test_view_sweep_walker_end_to_end(tmp_path, run, rrd):
                                atol=1e-5)
     assert "controller.k1" in str(data["/walkers/1/info"]["static"]["TextDocument:text"])
     assert png.stat().st_size > 1000
-
-
-def test_render_frames_png(run, tmp_path):
-    from PIL import Image
-
-    from mjx_walk import viz
-
-    _, eng, res = run
-    path = tmp_path / "frames.png"
-    try:
-        idx = viz.render_frames(eng.mj_model, res.frames, str(path), every=20, width=160, height=120)
-    except Exception as e:  # no OpenGL (EGL/GLFW) on this host
-        pytest.skip(f"MuJoCo rendering unavailable: {e}")
-    assert idx[0] == 0 and idx[-1] == res.frames.t.shape[0] - 1
-    img = np.asarray(Image.open(path))
-    assert img.shape == (120, 160 * len(idx), 3)
-    assert img.std() > 10  # not a blank image

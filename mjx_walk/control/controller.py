@@ -190,9 +190,8 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     hold = (k.phase == LIP) & (p.lip_trail_hold > 0.5) & (p.flat_foot <= 0.5) & ~k.standing
     tau = tau.at[ap[o]].add(jnp.where(hold, two_point_foot_torque(p, s, o, pitch_feet[o], True, idx), 0.0))
     # ... and both ankle rolls hold it laterally (an ankle-roll torque -tau pushes the leg to -X).
-    # Open question: with both soles flat and every other joint held, MuJoCo moves the mass centre
-    # to -X for a positive torque on both ankle rolls, the opposite of this law; the law with that
-    # sign flipped fell sooner (24/24 within 1.1 s, 2026-12-17 CPU sweep), so it stays as it was.
+    # Open question: the sign of this law against MuJoCo's response (docs/results.md, "Start
+    # from standing still"): flipped, it fell sooner, so it stays as it was.
     # (laterally toward the leading foot by stand_com_side of the way from the middle of the feet)
     mid_x = 0.5 * (s.sole_pos[0][0] + s.sole_pos[1][0])
     x_ref = mid_x + p.stand_com_side * (s.sole_pos[lead][0] - mid_x)

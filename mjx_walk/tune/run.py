@@ -1,10 +1,7 @@
-"""``mjx-walk tune``: CMA-ES (evosax) over chosen controller gains, one batched rollout a generation.
+"""``mjx-walk tune``: CMA-ES (evosax) over a spec's gains, one batched rollout a generation.
 
-A tune spec (TOML, like a sweep spec) names a base config, the gains to search (each with a box
-``[min, max]``, linear or log), the evaluation cases (settings such as a target speed or a push,
-each run on several disturbance seeds) and the CMA-ES options. Every generation, the whole
-population times every case's seeds is one batch of walkers through one compiled rollout.
-
+Every generation, the whole population times every case's seeds is one batch of walkers through
+one compiled rollout.
 The staged objective (minimised; ``objective``) ranks any candidate that loses a walker below
 any candidate whose walkers all stay up:
 
@@ -25,318 +22,25 @@ generation's batch (walkers, seeds, layout) is a function of the spec and the ge
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
 import os
 import time
-import tomllib
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
-from mjx_walk import configio
+from mjx_walk import configio, sweep
 from mjx_walk.atomic import write_atomic, write_text_atomic
-from mjx_walk.config import SEED_MAX, Config
-from mjx_walk.control.params import ControllerConfig
-from mjx_walk.errors import UserError, did_you_mean
+from mjx_walk.provenance import git_revision, versions
+from mjx_walk.config import Config
+from mjx_walk.sweep.store import now
+from mjx_walk.tune.spec import FORMAT, MANIFEST, OBJECTIVE_TERMS, STATE_FILE, Gain, TuneError, TuneSpec
 
-FORMAT = "mjx_walk.tune/1"
 J_FALL = 10.0  # objective floor of a candidate that loses a walker
 J_INVALID = 25.0  # objective of a candidate whose gains the config refuses
 TERM_CLIP = 3.0  # each survivor term clipped to [0, 3]
-MAX_TUNE_WALKERS = 2 ** 17  # population x walkers per candidate, one batch
-_TOP = ("base", "name", "description", "tune", "settings", "objective", "gain", "case")
-_TUNE = ("seed", "population", "generations", "sigma", "resample", "box_penalty", "baseline")
-_OBJ = ("speed_err_rms", "speed_err_max", "cost_of_transport")
-_GAIN = ("name", "min", "max", "log", "init")
-_CASE = ("name", "seeds", "set", "random")
-STATE_FILE = "state.npz"
-MANIFEST = "tune.json"
-
-
-class TuneSpecError(UserError, ValueError):
-    """A tune spec that cannot run (the message names the key)."""
-
-
-class TuneError(UserError, RuntimeError):
-    """A tune that refuses to run into its output directory (another spec, nothing to resume)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Gain:
-    """One searched gain: a ``controller.*`` field within [lo, hi], searched linearly or on log."""
-
-    name: str
-    lo: float
-    hi: float
-    log: bool
-    init: float
-
-    @property
-    def field(self) -> str:
-        return self.name.split(".", 1)[1]
-
-    def to_unit(self, v: float) -> float:
-        """Value -> search coordinate u (0 at lo, 1 at hi)."""
-        if self.log:
-            return (math.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
-        return (v - self.lo) / (self.hi - self.lo)
-
-    def from_unit(self, u: np.ndarray) -> np.ndarray:
-        """Search coordinates (clipped to the box) -> values."""
-        u = np.clip(np.asarray(u, np.float64), 0.0, 1.0)
-        if self.log:
-            return np.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo)))
-        return self.lo + u * (self.hi - self.lo)
-
-
-@dataclasses.dataclass(frozen=True)
-class Case:
-    """One evaluation scenario: settings over the base config, run on ``seeds`` seeds, with
-    ``random`` settings drawn uniformly per seed (and per generation when ``resample``)."""
-
-    name: str
-    seeds: int
-    settings: dict
-    random: dict  # name -> (lo, hi)
-    cfg: Config  # base config with ``settings`` applied
-
-
-@dataclasses.dataclass(frozen=True)
-class TuneSpec:
-    """A parsed, validated tune spec."""
-
-    name: str
-    description: str
-    base: Config
-    base_path: str | None  # the base config file, absolute (for the tuned config's ``extends``)
-    gains: tuple[Gain, ...]
-    cases: tuple[Case, ...]
-    seed: int
-    population: int
-    generations: int
-    sigma: float
-    resample: bool
-    box_penalty: float
-    baseline: bool
-    weights: dict
-    text: str  # the spec's TOML text (its digest identifies the tune)
-
-    @property
-    def walkers_per_candidate(self) -> int:
-        return sum(c.seeds for c in self.cases)
-
-    @property
-    def batch(self) -> int:
-        return self.population * self.walkers_per_candidate
-
-    @property
-    def duration(self) -> float:
-        return self.base.scenario.duration
-
-    def digest(self) -> str:
-        """Identifies the search: spec text and base config (a resume must match both)."""
-        h = hashlib.sha256(self.text.encode())
-        h.update(repr(self.base).encode())
-        return h.hexdigest()[:16]
-
-
-# ---------------------------------------------------------------------------------- the spec
-def _num(where: str, v: Any, lo: float | None = None, hi: float | None = None,
-         integer: bool = False) -> float:
-    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
-    if isinstance(v, bool) or not ok:
-        raise TuneSpecError(f"{where}: expected {'an integer' if integer else 'a number'}, got {v!r}")
-    if not math.isfinite(v):
-        raise TuneSpecError(f"{where}: must be finite, got {v!r}")
-    if lo is not None and v < lo:
-        raise TuneSpecError(f"{where}: must be >= {lo:g}, got {v!r}")
-    if hi is not None and v > hi:
-        raise TuneSpecError(f"{where}: must be <= {hi:g}, got {v!r}")
-    return v
-
-
-def _keys(where: str, d: Any, allowed: tuple[str, ...]) -> dict:
-    if not isinstance(d, dict):
-        raise TuneSpecError(f"{where} must be a table")
-    for k in d:
-        if k not in allowed:
-            raise TuneSpecError(f"{where}: unknown key {k!r}{did_you_mean(k, allowed)}; expected one of "
-                                + ", ".join(allowed))
-    return d
-
-
-def _gain(i: int, raw: Any, base: Config) -> Gain:
-    where = f"gain[{i}]"
-    raw = _keys(where, raw, _GAIN)
-    name = raw.get("name")
-    if not isinstance(name, str):
-        raise TuneSpecError(f"{where}: 'name' (a controller gain, e.g. 'controller.k1') is required")
-    where = f"gain {name!r}"
-    fields = [f.name for f in dataclasses.fields(ControllerConfig)]
-    field = name.split(".", 1)[1] if name.startswith("controller.") else None
-    if field not in fields:
-        cands = [f"controller.{f}" for f in fields]
-        extra = did_you_mean(name if "." in name else f"controller.{name}", cands)
-        raise TuneSpecError(f"{where}: not a controller gain{extra}; only controller.* fields are "
-                            "traced data (robot and sim settings change the compiled model)")
-    for k in ("min", "max"):
-        if k not in raw:
-            raise TuneSpecError(f"{where}: '{k}' is required")
-    lo = float(_num(f"{where}: min", raw["min"]))
-    hi = float(_num(f"{where}: max", raw["max"]))
-    if not hi > lo:
-        raise TuneSpecError(f"{where}: max must be above min, got [{lo:g}, {hi:g}]")
-    log = raw.get("log", False)
-    if not isinstance(log, bool):
-        raise TuneSpecError(f"{where}: log must be true or false, got {log!r}")
-    if log and lo <= 0:
-        raise TuneSpecError(f"{where}: a log-scale gain needs min > 0, got {lo:g}")
-    init = float(_num(f"{where}: init", raw["init"])) if "init" in raw else float(getattr(base.controller, field))
-    if not lo <= init <= hi:
-        raise TuneSpecError(f"{where}: init {init:g} (default: the base config's value) is outside "
-                            f"[{lo:g}, {hi:g}]")
-    for v, what in ((lo, "min"), (hi, "max"), (init, "init")):
-        try:
-            dataclasses.replace(base.controller, **{field: v}).validate()
-        except ValueError as e:
-            raise TuneSpecError(f"{where}: {what} {v:g} is refused by the config: {e}") from None
-    return Gain(name=name, lo=lo, hi=hi, log=log, init=init)
-
-
-def _case(i: int, raw: Any, base: Config) -> Case:
-    from mjx_walk import sweep
-
-    where = f"case[{i}]"
-    raw = _keys(where, raw, _CASE)
-    name = raw.get("name", f"case{i}")
-    if not isinstance(name, str):
-        raise TuneSpecError(f"{where}: name must be a string")
-    where = f"case {name!r}"
-    seeds = int(_num(f"{where}: seeds", raw.get("seeds", 1), 1, 4096, integer=True))
-    settings = raw.get("set", {})
-    rand = raw.get("random", {})
-    if not isinstance(settings, dict) or not isinstance(rand, dict):
-        raise TuneSpecError(f"{where}: 'set' and 'random' must be tables of dotted names")
-    settings, rand = sweep._flatten(settings), sweep._flatten(rand)
-    for k in (*settings, *rand):
-        try:
-            sweep.check_axis_name(k, f"{where}:")
-        except sweep.SpecError as e:
-            raise TuneSpecError(str(e)) from None
-        if k.startswith(("robot.", "sim.")):
-            raise TuneSpecError(f"{where}: {k!r}: one tune has one robot and one physics setup "
-                                "(set it in the base config or [settings])")
-    ranges = {}
-    for k, v in rand.items():
-        if (not isinstance(v, list) or len(v) != 2
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
-            raise TuneSpecError(f"{where}: random {k!r}: expected [low, high], got {v!r}")
-        lo, hi = float(v[0]), float(v[1])
-        if not (math.isfinite(lo) and math.isfinite(hi) and hi >= lo):
-            raise TuneSpecError(f"{where}: random {k!r}: need finite low <= high, got {v!r}")
-        ranges[k] = (lo, hi)
-    try:
-        cfg = sweep.apply_values(base, settings)
-        for k, (lo, hi) in ranges.items():  # both ends must be valid settings
-            sweep.apply_values(cfg, {k: lo})
-            sweep.apply_values(cfg, {k: hi})
-    except configio.ConfigError as e:
-        raise TuneSpecError(f"{where}: {e}") from None
-    return Case(name=name, seeds=seeds, settings=settings, random=ranges, cfg=cfg)
-
-
-def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
-                    path: str | None = None) -> TuneSpec:
-    """Parse and validate a tune spec (raises :class:`TuneSpecError` naming the key)."""
-    from mjx_walk import sweep
-
-    where0 = path or "tune spec"
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise TuneSpecError(f"{where0}: invalid TOML: {e}") from None
-    if "axis" in raw or "replicas" in raw or "sweep" in raw:
-        raise TuneSpecError(f"{where0}: a sweep spec ([[axis]], replicas); run it with mjx-walk sweep")
-    _keys(where0, raw, _TOP)
-    opts = _keys("[tune]", raw.get("tune", {}), _TUNE)
-    seed = int(_num("tune.seed", opts.get("seed", 0), 0, SEED_MAX, integer=True))
-    pop = int(_num("tune.population", opts.get("population", 16), 2, 65536, integer=True))
-    gens = int(_num("tune.generations", opts.get("generations", 20), 1, 100000, integer=True))
-    sigma = float(_num("tune.sigma", opts.get("sigma", 0.2), 1e-6, 10.0))
-    resample = opts.get("resample", False)
-    if not isinstance(resample, bool):
-        raise TuneSpecError(f"tune.resample must be true or false, got {resample!r}")
-    box_penalty = float(_num("tune.box_penalty", opts.get("box_penalty", 1.0), 0.0, 1e3))
-    baseline = opts.get("baseline", True)
-    if not isinstance(baseline, bool):
-        raise TuneSpecError(f"tune.baseline must be true or false, got {baseline!r}")
-    w = _keys("[objective]", raw.get("objective", {}), _OBJ)
-    weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0}
-    for k, v in w.items():
-        weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
-    title, desc, base_path, settings = sweep.spec_header(raw, raw, path, "tune", TuneSpecError)
-    craw = raw.get("case", [{}])
-    case_names = [k for c in (craw if isinstance(craw, list) else []) if isinstance(c, dict)
-                  for t in ("set", "random") if isinstance(c.get(t), dict)
-                  for k in sweep._flatten(c[t])]
-    try:
-        base = sweep.load_base(base_path, settings, base_dir, variations=sweep.uses_variations(case_names))
-    except sweep.SpecError as e:
-        raise TuneSpecError(str(e)) from None
-    abs_base = None
-    if base_path is not None:
-        p = Path(base_path)
-        abs_base = str((Path(base_dir) / p if base_dir is not None and not p.is_absolute() else p).resolve())
-
-    graw = raw.get("gain", [])
-    if not isinstance(graw, list) or not graw:
-        raise TuneSpecError("at least one [[gain]] is required (the gains to search)")
-    gains = tuple(_gain(i, g, base) for i, g in enumerate(graw))
-    names = [g.name for g in gains]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise TuneSpecError(f"gain {dup[0]!r} is listed twice")
-    if not isinstance(craw, list) or not craw:
-        raise TuneSpecError("[[case]] must be a list of tables (default: one case, the base config)")
-    cases = tuple(_case(i, c, base) for i, c in enumerate(craw))
-    cnames = [c.name for c in cases]
-    if len(set(cnames)) != len(cnames):
-        raise TuneSpecError(f"case names must differ, got {cnames}")
-    for c in cases:
-        for k in c.settings:
-            if k in names:
-                raise TuneSpecError(f"case {c.name!r} sets {k!r}, which is a searched gain")
-    spec = TuneSpec(name=title, description=desc, base=base, base_path=abs_base, gains=gains,
-                    cases=cases, seed=seed, population=pop, generations=gens, sigma=sigma,
-                    resample=resample, box_penalty=box_penalty, baseline=baseline, weights=weights,
-                    text=text)
-    if spec.batch > MAX_TUNE_WALKERS:
-        raise TuneSpecError(f"population {pop} x {spec.walkers_per_candidate} walkers per candidate "
-                            f"= {spec.batch} walkers a generation; at most {MAX_TUNE_WALKERS}")
-    last_seed = base.scenario.seed + spec.walkers_per_candidate * max(gens, pop)
-    if last_seed > SEED_MAX:
-        raise TuneSpecError(f"scenario.seed {base.scenario.seed} + the tune's seeds exceed {SEED_MAX}")
-    return spec
-
-
-def load_tune_spec(path: str | os.PathLike) -> TuneSpec:
-    """Read and parse a tune spec file (base config relative to the file's folder)."""
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise TuneSpecError(f"tune spec not found: {p}") from None
-    except IsADirectoryError:
-        raise TuneSpecError(f"{p}: is a directory, expected a tune spec (TOML)") from None
-    except UnicodeDecodeError:
-        raise TuneSpecError(f"{p}: not UTF-8 text") from None
-    except OSError as e:
-        raise TuneSpecError(f"{p}: cannot read: {e.strerror or e}") from None
-    return parse_tune_spec(text, base_dir=p.parent, path=str(p))
-
 
 # ------------------------------------------------------------------------------ evaluation
 def generation_walkers(spec: TuneSpec, generation: int, draw: int | None = None) -> list[tuple[int, Config]]:
@@ -344,8 +48,6 @@ def generation_walkers(spec: TuneSpec, generation: int, draw: int | None = None)
     random settings; the same for every candidate (common random numbers). ``draw`` picks the
     draw of seeds and random settings instead (default: the generation's when ``resample``, else
     draw 0)."""
-    from mjx_walk import sweep
-
     g = draw if draw is not None else (generation if spec.resample else 0)
     out = []
     j = 0
@@ -431,8 +133,8 @@ def objective(spec: TuneSpec, rows: list[dict], valid: np.ndarray, penalty: np.n
         a = np.array([np.nan if r.get(key) is None else float(r[key]) for r in rows], np.float64)
         return np.clip(np.where(np.isfinite(a), a, TERM_CLIP), 0.0, TERM_CLIP).reshape(pop, w)
 
-    terms = {k: col(k).mean(axis=1) for k in _OBJ}
-    surv = sum(spec.weights[k] * terms[k] for k in _OBJ)
+    terms = {k: col(k).mean(axis=1) for k in OBJECTIVE_TERMS}
+    surv = sum(spec.weights[k] * terms[k] for k in OBJECTIVE_TERMS)
     up = (lost == 0).all(axis=1)
     j = np.where(up, np.minimum(surv, J_FALL - 1e-3), J_FALL + 10.0 * lost.mean(axis=1))
     j = np.where(valid, j, J_INVALID) + penalty
@@ -506,8 +208,6 @@ def evaluate_baseline(spec: TuneSpec, eng, out: Path, rep) -> dict:
     the generations' shape (no new compilation): copy ``p`` walks the seeds and random settings of
     generation ``p`` (with ``resample``; else draw ``p``), so copy 0 meets generation 0's walkers.
     Rows to ``baseline.parquet``; returns the summary written into ``tune.json``."""
-    from mjx_walk import sweep
-
     pop = spec.population
     vals = {g.name: np.full(pop, g.init) for g in spec.gains}
     draws = [generation_walkers(spec, p, draw=p) for p in range(pop)]
@@ -634,7 +334,6 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
     """
     import jax
 
-    from mjx_walk import sweep
     from mjx_walk.progress import Reporter
 
     t_start = time.perf_counter()
@@ -648,13 +347,11 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
         raise TuneError(f"{out} already holds a tune ({MANIFEST}); continue it with --resume or "
                         "choose another --out")
     (out / "generations").mkdir(parents=True, exist_ok=True)
-    lock = sweep._lock(out)
+    rdir = sweep.RunDir(out, MANIFEST, TuneError, "tune")
+    lock = rdir.lock()
     try:
         if resume:
-            try:
-                man = json.loads(mpath.read_text())
-            except (OSError, ValueError) as e:
-                raise TuneError(f"{mpath}: cannot read the tune's manifest: {e}") from None
+            man = rdir.read_manifest()
             if man.get("digest") != digest:
                 raise TuneError(f"{out} holds another tune (spec digest {man.get('digest')}, this "
                                 f"spec {digest}); use another --out")
@@ -666,11 +363,11 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
                               "random": {k: list(v) for k, v in c.random.items()}} for c in spec.cases],
                    "population": spec.population, "generations": spec.generations,
                    "walkers_per_candidate": spec.walkers_per_candidate, "batch": spec.batch,
-                   "duration_s": spec.duration, "versions": sweep.versions(),
-                   "git": sweep.git_revision(), "sessions": []}
-        man["sessions"].append({"started": sweep._now(), "pid": os.getpid(),
+                   "duration_s": spec.duration, "versions": versions(),
+                   "git": git_revision(), "sessions": []}
+        man["sessions"].append({"started": now(), "pid": os.getpid(),
                                 "device": [str(d) for d in jax.devices()], "resume": resume})
-        sweep.write_json_atomic(mpath, man)
+        rdir.write_manifest(man)
 
         es, es_params = make_es(spec)
         u0 = np.array([g.to_unit(g.init) for g in spec.gains], np.float32)
@@ -695,9 +392,8 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
                 eng = Engine(spec.base, devices=devices)
         if spec.baseline and not (out / BASELINE).exists() and g0 < spec.generations:
             base_row = evaluate_baseline(spec, eng, out, rep)
-            man = json.loads(mpath.read_text())
             man["baseline"] = base_row
-            sweep.write_json_atomic(mpath, man)
+            rdir.write_manifest(man)
         ran = []
         for g in range(g0, spec.generations):
             t0 = time.perf_counter()
@@ -742,12 +438,10 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
                      f"({wall:.1f} s)")
             if on_generation is not None:
                 on_generation(g, row)
-        man = json.loads(mpath.read_text())
         man["status"] = "complete"
         man["best"] = {"objective": best["objective"], "generation": best["generation"],
                        "values": {x.name: float(x.from_unit(best["u"][i])) for i, x in enumerate(spec.gains)}}
-        man["updated"] = sweep._now()
-        sweep.write_json_atomic(mpath, man)
+        rdir.write_manifest(man)
     finally:
         lock.close()
     bvals = {x.name: float(x.from_unit(best["u"][i])) for i, x in enumerate(spec.gains)}

@@ -1,5 +1,4 @@
-"""Parameter sweeps: a TOML spec expands to walkers; chunks of walkers run through one compiled
-rollout; one Parquet row per walker; a manifest; resumable.
+"""The sweep spec grammar: a TOML file expands to walkers, each a config.
 
 Spec (``sweeps/*.toml``)::
 
@@ -26,7 +25,6 @@ toward the robot's right +X; force_x = m sin a, force_y = m cos a).
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import difflib
 import hashlib
@@ -34,27 +32,20 @@ import itertools
 import json
 import math
 import os
-import re
-import sys
-import time
 import tomllib
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from mjx_walk import configio
-from mjx_walk.atomic import fsync_dir, json_safe, tmp_name, write_atomic, write_json_atomic  # noqa: F401  (re-exported)
-from mjx_walk.errors import UserError, did_you_mean
-from mjx_walk.provenance import git_revision, versions  # noqa: F401  (re-exported)
 from mjx_walk.config import SEED_MAX, Config
+from mjx_walk.errors import UserError, did_you_mean
 
 FORMAT = "mjx_walk.sweep/1"
-DEFAULT_BATCH = 256
 # Walkers of one sweep (points x replicas), counted before the grid is expanded: a spec whose
 # product explodes is refused at once. Expanding costs ~0.1 ms a point on a 2-core CPU.
 MAX_SWEEP_WALKERS = 2 ** 20
-COMMIT_DELAY_ENV = "MJX_WALK_SWEEP_COMMIT_DELAY"  # test hook: pause (s) between temp write and rename
 
 PSEUDO = {
     "scenario.target_speed": "constant target speed v (speed_profile = [[0, v]]), m/s",
@@ -76,13 +67,6 @@ class SpecError(UserError, ValueError):
     """A sweep spec that cannot run (message names the key or axis)."""
 
 
-class SweepError(UserError, RuntimeError):
-    """A sweep that refuses to run into its output directory (changed spec, lock, ...)."""
-
-
-# --------------------------------------------------------------------------- spec
-
-
 @dataclasses.dataclass(frozen=True)
 class Axis:
     """One swept parameter and its values (already validated against the base config)."""
@@ -93,8 +77,8 @@ class Axis:
     values: tuple
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "kind": self.kind, "args": _plain(self.args),
-                "values": _plain(list(self.values))}
+        return {"name": self.name, "kind": self.kind, "args": plain(self.args),
+                "values": plain(list(self.values))}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,34 +145,36 @@ class Spec:
         head = {"format": FORMAT, "base": configio.to_dict(self.base), "axes": self.axis_names}
         h.update(json.dumps(head, sort_keys=True, default=repr).encode())
         for w in self.walkers():
-            vals = _plain(list(self.points[w.point]))
+            vals = plain(list(self.points[w.point]))
             h.update(json.dumps([w.index, w.point, w.replica, w.seed, vals], default=repr).encode())
         return h.hexdigest()
 
     def to_dict(self) -> dict:
         return {"path": self.path, "base": self.base_path, "name": self.name,
                 "description": self.description, "seed": self.seed, "replicas": self.replicas,
-                "batch": self.batch, "settings": _plain(self.settings),
+                "batch": self.batch, "settings": plain(self.settings),
                 "axes": [a.to_dict() for a in self.axes], "points": len(self.points),
                 "walkers": self.n_walkers}
 
 
-def _plain(v):
+def plain(v):
+    """Lists, dicts and numpy scalars as plain Python (for JSON and hashing)."""
     if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
+        return [plain(x) for x in v]
     if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
+        return {k: plain(x) for k, x in v.items()}
     if isinstance(v, np.generic):
         return v.item()
     return v
 
 
-def _flatten(d: dict, prefix: str = "") -> dict:
+def flatten(d: dict, prefix: str = "") -> dict:
+    """Nested tables as one dict of dotted names."""
     out = {}
     for k, v in d.items():
         full = f"{prefix}.{k}" if prefix else str(k)
         if isinstance(v, dict):
-            out.update(_flatten(v, full))
+            out.update(flatten(v, full))
         else:
             out[full] = v
     return out
@@ -234,24 +220,24 @@ def check_axis_name(name: Any, where: str) -> str:
 def apply_values(cfg: Config, assignments: dict) -> Config:
     """``cfg`` with dotted-name values set (derived names included); re-validated."""
     cfg0 = cfg
-    derived, plain = {}, {}
+    derived, direct = {}, {}
     for name, value in assignments.items():
         if name == "scenario.target_speed":
-            plain["scenario.speed_profile"] = [[0.0, value]]
+            direct["scenario.speed_profile"] = [[0.0, value]]
         elif name in ("scenario.push.magnitude", "scenario.push.angle"):
             derived[name] = value
         else:
-            plain[name] = value
+            direct[name] = value
     try:
-        for name, value in plain.items():
+        for name, value in direct.items():
             cfg = configio.replace_path(cfg, name, value)
     except configio.ConfigError:
-        if len(plain) < 2:
+        if len(direct) < 2:
             raise
         # One at a time, a value may be refused that the set as a whole allows (f_liftoff 40 N
         # before f_contact 50 N): set them all, then validate once.
         data = configio.to_dict(cfg0)
-        for name, value in plain.items():
+        for name, value in direct.items():
             node = data
             *parents, leaf = name.split(".")
             for part in parents:
@@ -373,7 +359,7 @@ def load_base(base_path: str | None, settings: dict, base_dir=None, variations: 
     """A spec's base config with its ``[settings]`` (dotted names, derived ones included) and no
     recording; ``variations`` (or a ``scenario.variation`` setting) turns ``sim.variations`` on.
     Raises :class:`SpecError` naming the base and the setting."""
-    settings = _flatten(settings)
+    settings = flatten(settings)
     if (variations or uses_variations(settings)) and "sim.variations" not in settings:
         settings = {"sim.variations": True, **settings}
     real = {k: v for k, v in settings.items() if k not in PSEUDO}
@@ -516,437 +502,3 @@ def load_spec(path: str | os.PathLike, base: str | None = None) -> Spec:
         raise SpecError(f"{p}: not UTF-8 text (byte {e.start}); a sweep spec is TOML, which is "
                         "UTF-8 (binary file, or saved as UTF-16?)") from None
     return parse_spec(text, base_dir=p.parent, path=str(p), base=base)
-
-
-# --------------------------------------------------------------------------- files
-
-
-_fsync_dir, _tmp_name = fsync_dir, tmp_name  # (older names, used by tests)
-
-
-def chunk_path(out: Path, k: int) -> Path:
-    return Path(out) / "chunks" / f"chunk-{k:05d}.parquet"
-
-
-def write_parquet_atomic(table, final: Path) -> None:
-    """Write a table under ``final`` so that no partial file ever carries the final name."""
-    import pyarrow.parquet as pq
-
-    def pause():
-        delay = float(os.environ.get(COMMIT_DELAY_ENV, "0") or 0)
-        if delay > 0:
-            time.sleep(delay)
-
-    write_atomic(final, lambda f: pq.write_table(table, f), before_rename=pause)
-
-
-def _arrow_type(values):
-    import pyarrow as pa
-
-    vs = list(values)
-    if vs and all(isinstance(v, bool) for v in vs):
-        return pa.bool_(), vs
-    if vs and all(isinstance(v, int) and not isinstance(v, bool) for v in vs):
-        return pa.int64(), vs
-    if vs and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vs):
-        return pa.float64(), [float(v) for v in vs]
-    if vs and all(isinstance(v, str) for v in vs):
-        return pa.string(), vs
-    return pa.string(), [json.dumps(_plain(v)) for v in vs]  # e.g. a speed profile
-
-
-def axis_columns(spec: Spec) -> dict:
-    """Arrow type and stored value of each axis, by name (fixed for the whole sweep)."""
-    out = {}
-    for a in spec.axes:
-        typ, stored = _arrow_type(a.values)
-        out[a.name] = (typ, dict(zip(range(len(a.values)), stored)))
-    return out
-
-
-def rows_table(spec: Spec, walkers: list[Walker], rows: list[dict], chunk: int):
-    """One Arrow table of walker rows: ids, swept values, metrics."""
-    import pyarrow as pa
-
-    cols: dict[str, Any] = {}
-    fields = []
-    ids = {"walker": [w.index for w in walkers], "point": [w.point for w in walkers],
-           "replica": [w.replica for w in walkers], "seed": [w.seed for w in walkers],
-           "chunk": [chunk] * len(walkers)}
-    for key, vals in ids.items():
-        cols[key] = vals
-        fields.append(pa.field(key, pa.int64()))
-    acols = axis_columns(spec)
-    for j, a in enumerate(spec.axes):
-        typ, stored = acols[a.name]
-        idx = [a.values.index(spec.points[w.point][j]) for w in walkers]
-        cols[a.name] = [stored[i] for i in idx]
-        fields.append(pa.field(a.name, typ))
-    metric_keys = [k for k in rows[0] if k != "walker"]
-    for k in metric_keys:
-        if k in cols:
-            raise SweepError(f"metric {k!r} collides with a column name")
-        v0 = rows[0][k]
-        typ = (pa.bool_() if isinstance(v0, bool) else pa.int64() if isinstance(v0, int)
-               else pa.string() if isinstance(v0, str) else pa.float64())
-        # a metric that could not be computed (NaN) or does not apply (None) is a null
-        cols[k] = [None if v is None or (isinstance(v, float) and v != v) else v
-                   for v in (r[k] for r in rows)]
-        fields.append(pa.field(k, typ))
-    schema = pa.schema(fields)
-    return pa.Table.from_pydict(cols, schema=schema)
-
-
-def _chunk_files(d: Path) -> list[Path]:
-    """The Parquet files of a chunks folder: the sweep's own names first (chunk-NNNNN.parquet,
-    in order), then any other (a copy, a foreign file), so that a copy never hides the original.
-    Hidden names (a chunk being written) are not rows."""
-    files = [f for f in d.glob("*.parquet") if not f.name.startswith((".", "_"))]
-    own = re.compile(r"chunk-\d{5}\.parquet")
-    return sorted(files, key=lambda f: (own.fullmatch(f.name) is None, f.name))
-
-
-def _ids_text(ids: list[int]) -> str:
-    return f"{ids[0]}" if len(ids) == 1 else f"{min(ids)}-{max(ids)} ({len(ids)})"
-
-
-def read_rows(out_dir: str | os.PathLike, skipped: list | None = None, chunks_dir: str = "chunks"):
-    """All finished rows of a sweep directory as one Arrow table (sorted by walker).
-
-    A chunk file that cannot be read (truncated, not Parquet), holds other columns than the first
-    good chunk, or repeats walkers already read (a stray copy) is left out; ``skipped`` (a list)
-    receives ``(path, reason)`` for each one.
-    """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    d = Path(out_dir) / chunks_dir
-    files = _chunk_files(d) if d.is_dir() else []
-    if not files:
-        raise SweepError(f"{out_dir}: no finished chunks under {d}")
-    tables, seen, schema = [], {}, None
-    skip = skipped if skipped is not None else []
-    for f in files:
-        try:
-            t = pq.read_table(f)
-        except Exception as e:  # noqa: BLE001 - truncated, garbage, unreadable
-            skip.append((f, f"unreadable ({str(e).splitlines()[0][:120] if str(e) else type(e).__name__})"))
-            continue
-        if "walker" not in t.column_names:
-            skip.append((f, "not a chunk of this sweep (no 'walker' column)"))
-            continue
-        if schema is not None and set(t.column_names) != set(schema.names):
-            skip.append((f, "not a chunk of this sweep (its columns differ from the other chunks')"))
-            continue
-        ids = t.column("walker").to_pylist()
-        again = sorted(w for w in set(ids) if w in seen)
-        if again or len(set(ids)) < len(ids):
-            first = seen[again[0]].name if again else f.name
-            what = f"walkers {_ids_text(again)} already read from {first}" if again else "repeated walker ids"
-            skip.append((f, f"duplicate: {what}"))
-            continue
-        schema = schema or t.schema
-        seen.update((w, f) for w in ids)
-        tables.append(t)
-    if not tables:
-        raise SweepError(f"{out_dir}: no readable chunks under {d} "
-                         f"({'; '.join(f'{p.name}: {r}' for p, r in skip)})")
-    try:
-        t = pa.concat_tables([t.select(schema.names) for t in tables], promote_options="permissive")
-    except (pa.ArrowInvalid, pa.ArrowTypeError) as e:
-        raise SweepError(f"{out_dir}: the chunks under {d} do not fit together: {e}") from None
-    return t.sort_by("walker")
-
-
-# --------------------------------------------------------------------------- provenance
-
-
-def _now() -> str:
-    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
-
-
-def new_manifest(spec: Spec, batch: int, digest: str | None = None, git: dict | None = None) -> dict:
-    """The manifest of a fresh sweep directory (chunk timings and sessions still empty)."""
-    import jax
-
-    n = spec.n_walkers
-    return {
-        "format": FORMAT, "created": _now(), "status": "running",
-        "spec_path": spec.path and str(Path(spec.path).resolve()), "spec_text": spec.text,
-        "spec": spec.to_dict(), "digest": digest or spec.digest(),
-        "base_config": configio.to_dict(spec.base), "axes": spec.axis_names,
-        "walkers": n, "points": len(spec.points), "replicas": spec.replicas,
-        "chunk_size": batch, "chunks": math.ceil(n / batch), "duration_s": spec.duration,
-        "ticks": spec.base.sim.ticks(spec.duration),
-        "versions": versions(), "git": git if git is not None else git_revision(),
-        "device": [str(d) for d in jax.devices()], "platform": jax.devices()[0].platform,
-        "chunk_timings": {}, "sessions": [],
-    }
-
-
-# --------------------------------------------------------------------------- running
-
-
-@dataclasses.dataclass
-class SweepResult:
-    out: Path
-    walkers: int
-    chunks: int
-    chunk_size: int
-    ran: list[int]  # chunks run now
-    skipped: list[int]  # chunks already finished
-    compile_count: int  # programs the engine prepared during this call (compiled or loaded)
-    wall_s: float
-    manifest: dict
-    loaded_count: int = 0  # ... of which loaded whole from the executable cache
-
-
-LOCK_NAME = ".lock"
-
-
-def _lock(out: Path):
-    """Hold ``out/.lock`` exclusively (``flock``) for the sweep's lifetime; it holds our pid.
-
-    The kernel drops a ``flock`` when its process ends, however it ends (SIGKILL included), so a
-    lock file left by a dead sweep is stale by construction: the next sweep takes it over. Only
-    a live writer refuses a second sweep into the same folder.
-    """
-    import fcntl
-
-    f = open(out / LOCK_NAME, "a+")
-    try:
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        f.seek(0)
-        holder = f.read().strip()[:40]
-        f.close()
-        who = f" (pid {holder})" if holder.isdigit() else ""
-        raise SweepError(f"{out}: another sweep{who} is writing this directory; wait for it to "
-                         f"finish (or stop it), then rerun with --resume") from None
-    f.seek(0)
-    f.truncate()
-    f.write(f"{os.getpid()}\n")
-    f.flush()
-    return f
-
-
-QUARANTINE = "quarantine"  # bad chunk files moved aside by a resumed sweep (never deleted)
-
-
-def _quarantine(out: Path, p: Path, why: str) -> Path | None:
-    """Move ``p`` to ``out/quarantine/`` (out of the rows) and say so; None if it cannot move."""
-    q = out / QUARANTINE
-    dest = q / f"{p.name}.{time.strftime('%Y%m%d-%H%M%S')}.{os.getpid()}"
-    try:
-        q.mkdir(exist_ok=True)
-        os.replace(p, dest)
-    except OSError as e:
-        print(f"mjx-walk sweep: {p}: {why}; could not move it aside ({e}); it is rewritten",
-              file=sys.stderr)
-        return None
-    print(f"mjx-walk sweep: {p}: {why}; moved to {dest} and the chunk runs again", file=sys.stderr)
-    return dest
-
-
-def _chunk_done(out: Path, k: int, expect: list[int]) -> bool:
-    import pyarrow.parquet as pq
-
-    p = chunk_path(out, k)
-    if not p.exists():
-        return False
-    why = None
-    try:
-        w = pq.read_table(p, columns=["walker"]).column("walker").to_pylist()
-    except Exception as e:  # noqa: BLE001 - truncated, garbage, foreign: run the chunk again
-        msg = str(e).splitlines()[0][:120] if str(e) else type(e).__name__
-        why = f"unreadable ({msg})"
-    else:
-        if w != expect:
-            why = (f"holds walkers {_ids_text(w) if w else 'none'}, not {_ids_text(expect)} "
-                   f"(not this sweep's chunk {k})")
-    if why is not None:
-        _quarantine(out, p, why)
-        return False
-    return True
-
-
-def _foreign_files(out: Path, n_chunks: int) -> list[Path]:
-    """Files in ``out/chunks`` that are not a chunk name of this sweep (nor a hidden temp file)."""
-    own = {chunk_path(out, k).name for k in range(n_chunks)}
-    return sorted(f for f in (out / "chunks").iterdir()
-                  if f.name not in own and not f.name.startswith("."))
-
-
-def chunk_params(eng, spec: Spec, walkers: list[Walker], batch: int):
-    """Params of a chunk's walkers, padded to ``batch`` with copies of the last walker."""
-    by_point = {}
-    plist = []
-    for w in walkers:
-        if w.point not in by_point:
-            by_point[w.point] = eng.params_from_config(spec.point_cfgs[w.point], 0)
-        p = by_point[w.point]
-        plist.append(p.replace(seed=np.uint32(w.seed)))
-    plist += [plist[-1]] * (batch - len(plist))
-    return eng.stack(plist)
-
-
-def _check_dir(out: Path, spec: Spec, digest: str, batch: int | None) -> tuple[dict | None, int]:
-    """The existing manifest (None for a fresh directory) and the chunk size to use."""
-    mpath = out / "manifest.json"
-    n = spec.n_walkers
-    old = None
-    if mpath.exists():
-        try:
-            old = json.loads(mpath.read_text())
-        except (OSError, ValueError) as e:
-            raise SweepError(f"{mpath}: unreadable manifest ({e}); use a new --out") from None
-        if old.get("digest") != digest:
-            raise SweepError(
-                f"{out} holds a different sweep ({old.get('walkers')} walkers of "
-                f"{old.get('spec_path')!r}, hash {str(old.get('digest'))[:12]}; this spec: {n} "
-                f"walkers, hash {digest[:12]}). Not mixing results: use a new --out")
-        if batch is not None and min(batch, n) != old["chunk_size"]:
-            raise SweepError(f"{out} was started with --batch {old['chunk_size']}; resume with "
-                             f"that chunk size (or leave --batch out), or use a new --out")
-        return old, old["chunk_size"]
-    cdir = out / "chunks"
-    if cdir.is_dir() and any(cdir.glob("chunk-*.parquet")):
-        raise SweepError(f"{cdir} holds chunk files but {out} has no manifest.json; not mixing "
-                         "results: use a new --out")
-    batch = min(batch or spec.batch or DEFAULT_BATCH, n)
-    if batch < 1:
-        raise SweepError("--batch must be >= 1")
-    return None, batch
-
-
-def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
-              resume: bool = False, engine=None, progress=None,
-              on_chunk: Callable[[int], None] | None = None, devices=None) -> SweepResult:
-    """Run (or resume) ``spec`` into ``out_dir``; finished chunks are skipped.
-
-    ``devices``: shard each chunk's walkers over the first N local devices (``"all"``: every
-    one; ``None``/1: one device, the default path); refused (``engine.DeviceError``) before any
-    chunk runs when the process sees fewer. A chunk is padded to a multiple of N by the engine
-    and the padding dropped, so the rows and chunk files are those of a one-device sweep.
-
-    ``progress``: a :class:`mjx_walk.progress.Reporter` (or a stream to draw one on; ``None``:
-    silent) for the compile stage and the walkers' bar.
-
-    Raises :class:`SweepError` when ``out_dir`` holds another sweep or a different chunk size.
-    ``engine``: an :class:`~mjx_walk.engine.Engine` for the spec's robot/sim (built if None).
-    """
-    t_start = time.perf_counter()
-    if engine is None:
-        from mjx_walk.engine import resolve_devices
-
-        n_dev = resolve_devices(devices)  # refused before the directory is touched
-    else:
-        n_dev = getattr(engine, "devices", 1)
-        if devices is not None and resolve_devices(devices) != n_dev:
-            raise SweepError(f"the given engine shards over {n_dev} device(s), not {devices}")
-    out = Path(out_dir)
-    mpath = out / "manifest.json"
-    digest = spec.digest()
-    n = spec.n_walkers
-    if resume and not mpath.exists():
-        raise SweepError(f"--resume: nothing to resume in {out} (no manifest.json)")
-    (out / "chunks").mkdir(parents=True, exist_ok=True)
-    lock = _lock(out)  # held until the end: one writer per directory
-    try:
-        old, batch = _check_dir(out, spec, digest, batch)
-    except BaseException:
-        lock.close()
-        raise
-    try:
-        stale_files = [*(out / "chunks").glob(".chunk-*.tmp"), *out.glob(".manifest.json.*.tmp")]
-        for stale in stale_files:  # left by a killed writer (we hold the lock: none is running)
-            with contextlib.suppress(OSError):
-                stale.unlink()
-        n_chunks = math.ceil(n / batch)
-        walkers = spec.walkers()
-        todo = []
-        skipped = []
-        for k in range(n_chunks):
-            ids = list(range(k * batch, min((k + 1) * batch, n)))
-            (skipped if old is not None and _chunk_done(out, k, ids) else todo).append(k)
-        for f in _foreign_files(out, n_chunks):  # a copy, a stray file: never read as rows here
-            print(f"mjx-walk sweep: ignoring {f}: not a chunk of this sweep (report skips it too)",
-                  file=sys.stderr)
-        import jax
-
-        git = git_revision()
-        session = {"started": _now(), "pid": os.getpid(), "git": git, "resume": old is not None,
-                   "chunks_todo": len(todo), "device": [str(d) for d in jax.devices()],
-                   "sharded_over": n_dev}
-        if old is not None:
-            man = old
-            if todo and old.get("git", {}).get("revision") != git.get("revision"):
-                print(f"mjx-walk sweep: warning: resuming at git revision {git.get('revision')} "
-                      f"(started at {old.get('git', {}).get('revision')})", file=sys.stderr)
-            man["sessions"].append(session)
-            man["status"] = "running" if todo else "complete"
-        else:
-            man = new_manifest(spec, batch, digest=digest, git=git)
-            man["sessions"].append(session)
-        write_json_atomic(mpath, man)
-
-        from mjx_walk.progress import Reporter
-
-        rep = progress if isinstance(progress, Reporter) else Reporter(progress, quiet=progress is None)
-        done = sum(min((k + 1) * batch, n) - k * batch for k in skipped)
-        bar = rep.bar("sweep", n, "walkers")
-        compile0 = None
-        eng = engine
-        if todo:
-            if eng is None:
-                from mjx_walk.engine import Engine
-
-                with rep.stage("building the model"):
-                    eng = Engine(spec.base, devices=n_dev)
-            elif (eng.cfg.robot != spec.base.robot) or (eng.cfg.sim != spec.base.sim):
-                raise SweepError("the given engine was built for another robot/sim config")
-            compile0, loaded0 = eng.compile_count, eng.loaded_count
-        try:
-            for k in todo:
-                ws = walkers[k * batch:(k + 1) * batch]
-                params = chunk_params(eng, spec, ws, batch)
-                c_before = eng.compile_count
-                label = f"chunk {k + 1}/{n_chunks}"
-
-                def cb(sim_t, total, wall, _label=label, _done=done, _n=len(ws)):
-                    bar.update(_done + _n * sim_t / max(total, 1e-9), f"{_label}: {sim_t:.1f}/{total:.1f} s")
-
-                # chunks are padded to the chunk size already (chunk_params): no engine padding
-                res = eng.run(params, spec.duration, record=0, progress=cb, stage=rep.stage, pad=False)
-                rows = res.rows[:len(ws)]  # padded walkers dropped
-                write_parquet_atomic(rows_table(spec, ws, rows, k), chunk_path(out, k))
-                compiled_now = eng.compile_count > c_before
-                run_s = res.wall_s - (res.compile_s if compiled_now else 0.0)
-                done += len(ws)
-                man["chunk_timings"][f"{k:05d}"] = {
-                    "walkers": len(ws), "padded": batch - len(ws), "wall_s": res.wall_s,
-                    "compile_s": res.compile_s if compiled_now else 0.0, "run_s": run_s,
-                    "walker_steps_per_s": len(ws) * res.ticks / max(run_s, 1e-9),
-                    "finished": _now(), "session": len(man["sessions"]) - 1}
-                man["chunks_done"] = len(man["chunk_timings"])
-                if k == todo[-1]:
-                    man["status"] = "complete"
-                session["compile_count"] = eng.compile_count - compile0
-                man["updated"] = _now()
-                write_json_atomic(mpath, man)
-                bar.update(done, f"{label} written")
-                bar.log(f"  {label} done: {done}/{n} walkers, "
-                        f"{len(ws) * res.ticks / max(run_s, 1e-9):,.0f} walker-steps/s")
-                if on_chunk is not None:
-                    on_chunk(k)
-        finally:
-            bar.close()
-        man["status"] = "complete"
-        man["updated"] = _now()
-        write_json_atomic(mpath, man)
-    finally:
-        lock.close()
-    return SweepResult(out=out, walkers=n, chunks=n_chunks, chunk_size=batch, ran=todo,
-                       skipped=skipped, compile_count=(eng.compile_count - compile0) if todo else 0,
-                       loaded_count=(eng.loaded_count - loaded0) if todo else 0,
-                       wall_s=time.perf_counter() - t_start, manifest=man)

@@ -1,0 +1,38 @@
+"""Whole-or-absent files (mjx_walk.atomic): a failed write leaves the old file and no temp file."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mjx_walk import atomic
+
+
+def test_json_safe_writes_null():
+    assert atomic.json_safe({"a": float("nan"), "b": [1.0, float("inf")], "c": np.float32(2.5)}) == \
+        {"a": None, "b": [1.0, None], "c": 2.5}
+
+
+def test_a_failed_write_keeps_the_old_file_and_leaves_no_temp(tmp_path):
+    p = tmp_path / "m.json"
+    atomic.write_json_atomic(p, {"x": 1})
+
+    def boom(f):
+        f.write(b"partial")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        atomic.write_atomic(p, boom)
+    assert json.loads(p.read_text()) == {"x": 1}
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["m.json"]
+
+
+def test_the_temp_file_is_hidden_until_the_rename(tmp_path):
+    p = tmp_path / "t.txt"
+    seen = []
+    atomic.write_atomic(p, lambda f: f.write(b"abc"), before_rename=lambda: seen.extend(
+        q.name for q in tmp_path.iterdir()))
+    assert p.read_bytes() == b"abc"
+    assert len(seen) == 1 and seen[0].startswith(".t.txt.") and seen[0].endswith(".tmp")
+    atomic.write_json_atomic(p, {"v": float("nan"), "k": (1, 2)})
+    assert json.loads(p.read_text()) == {"v": None, "k": [1, 2]}

@@ -100,6 +100,14 @@ def cmd_tune(a) -> int:
           f"{spec.walkers_per_candidate} walkers per candidate ({len(spec.cases)} case(s)) = "
           f"{spec.batch} walkers x {spec.duration:g} s a generation, {spec.generations} generations",
           file=sys.stderr)
+    from mjx_walk.engine import batch_bucket
+
+    padded = batch_bucket(spec.batch)  # the engine runs a batch padded to a power of two
+    if padded > spec.batch:
+        print(f"mjx-walk tune: note: {spec.batch} walkers run as a batch of {padded}: a population "
+              f"of {padded // spec.walkers_per_candidate} would cost the same"
+              if padded % spec.walkers_per_candidate == 0 else
+              f"mjx-walk tune: note: {spec.batch} walkers run as a batch of {padded}", file=sys.stderr)
     if a.dry_run:
         print(spec.batch)
         return 0

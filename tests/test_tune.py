@@ -107,7 +107,14 @@ def test_dry_run_prints_the_walkers_per_generation(tmp_path, capsys):
     p = tmp_path / "t.toml"
     p.write_text(CPU.replace("seeds = 1", "seeds = 3"))
     assert cli.main(["tune", str(p), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
-    assert capsys.readouterr().out.strip() == "12"  # population 4 x 3 seeds
+    out = capsys.readouterr()
+    assert out.out.strip() == "12"  # population 4 x 3 seeds
+    # ... which the engine pads to 16 walkers: the same cost as a population of... 16 / 3 is no
+    # whole population, so the note names the padding alone
+    assert "12 walkers run as a batch of 16" in out.err and "population of" not in out.err
+    p.write_text(CPU.replace("seeds = 1", "seeds = 2").replace("population = 4", "population = 5"))
+    assert cli.main(["tune", str(p), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
+    assert "10 walkers run as a batch of 16: a population of 8 would cost the same" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------- the box

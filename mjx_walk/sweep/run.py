@@ -142,7 +142,8 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
 
         rep = progress if isinstance(progress, Reporter) else Reporter(progress, quiet=progress is None)
         done = sum(min((k + 1) * batch, n) - k * batch for k in skipped)
-        bar = rep.bar("sweep", n, "walkers")
+        n_mine = sum(min((k + 1) * batch, n) - k * batch for k in mine)  # all n, unshared
+        bar = rep.bar("sweep", n_mine, "walkers")
         compile0 = None
         eng = engine
         if todo:
@@ -182,7 +183,7 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
                 session["compile_count"] = eng.compile_count - compile0
                 record.write_manifest(man)
                 bar.update(done, f"{label} written")
-                bar.log(f"  {label} done: {done}/{n} walkers, "
+                bar.log(f"  {label} done: {done}/{n_mine} walkers, "
                         f"{len(ws) * res.ticks / max(run_s, 1e-9):,.0f} walker-steps/s")
                 if on_chunk is not None:
                     on_chunk(k)

@@ -5,7 +5,10 @@ written atomically and read back through one validating reader. :class:`SweepSto
 layout::
 
     DIR/manifest.json          what ran (spec, base config, versions, git, chunk timings)
-    DIR/chunks/chunk-NNNNN.parquet   one row per walker: ids, swept values, metrics
+    DIR/chunks/chunk-NNNNN.parquet   one row per walker: "walker" (its id, unique in the sweep),
+                               "point", "replica", "seed" (the walker's PRNG seed), "chunk", every
+                               swept value under its dotted name (non-scalar values as JSON text)
+                               and the metrics of ``metrics.summarize`` (NaN and None as nulls)
     DIR/quarantine/            bad chunk files a resumed sweep moved aside (never deleted)
     DIR/processes/pNNN.json    a sweep shared by several processes: each one's sessions and timings
 

@@ -151,8 +151,6 @@ def environment() -> dict[str, Any]:
         "jax_options": {k: str(getattr(jax.config, k)) for k in (
             "jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_rank_promotion")},
     }
-    if jax.process_count() > 1:  # jax.distributed: an executable is bound to its process's devices
-        env["process"] = [jax.process_index(), jax.process_count()]
     return env
 
 

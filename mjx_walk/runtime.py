@@ -64,6 +64,13 @@ def enable_compilation_cache(root: str | None = None) -> str:
     from mjx_walk import aot
 
     root = os.path.abspath(root or cache_root())
+    if jax.distributed.is_initialized():
+        # Processes joined by jax.distributed: an executable loaded from either cache (written by
+        # another process, or by this one in another run) may be bound to other devices (seen on
+        # the CPU: "CopyArrays only supports destination device list of the same size"). Each
+        # process compiles its own programs in memory.
+        aot.set_dir(None)
+        return root
     path = os.path.join(root, "jax")
     try:
         os.makedirs(path, exist_ok=True)

@@ -555,7 +555,7 @@ def test_two_processes_through_jax_distributed(tmp_path):
     import socket
 
     spec = tmp_path / "tiny.toml"
-    spec.write_text(TINY + 'batch = 2\n[[axis]]\nname = "scenario.init_speed"\nvalues = [0.3, 0.5]\n')
+    spec.write_text(TINY + 'batch = 2\n[[axis]]\nname = "scenario.init_speed"\nvalues = [0.3, 0.4, 0.5, 0.6]\n')  # 2 chunks
     with socket.socket() as sk:
         sk.bind(("localhost", 0))
         port = sk.getsockname()[1]

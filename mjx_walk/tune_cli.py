@@ -21,7 +21,7 @@ def register(sub) -> None:
                     "objective per generation), DIR/generations/gen-NNNNN.parquet (every walker's "
                     "row), DIR/tuned.toml (the base config with the best gains) and "
                     "DIR/objective.png. The objective ranks any fall below any walker that stays "
-                    "up (mjx_walk/tune.py, docs/tune.md).")
+                    "up (mjx_walk/tune/, docs/tune.md).")
     t.add_argument("spec", help="tune spec (TOML)")
     t.add_argument("--out", required=True, metavar="DIR", help="output directory")
     t.add_argument("--resume", action="store_true", help="continue the tune already in DIR")

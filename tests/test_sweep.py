@@ -548,7 +548,7 @@ def test_bad_process_flags_exit_2(tmp_path, monkeypatch, capsys, args, env, msg)
     assert msg in err and "Traceback" not in err
 
 
-@pytest.mark.slow
+@pytest.mark.distributed
 def test_two_processes_through_jax_distributed(tmp_path):
     """Two `mjx-walk sweep` processes joined by jax.distributed (a coordinator on this host): each
     runs its chunks on its own devices, and the folder holds the rows of a one-process sweep."""

@@ -74,6 +74,18 @@ def plot_history(hist: list[dict], path: str | os.PathLike, title: str = "",
     plt.close(fig)
 
 
+def _plot(out, name: str) -> dict:
+    """Draw DIR/objective.png from the finished generations (if any); the tune's manifest."""
+    from mjx_walk import tune
+
+    hist = tune.read_history(out)
+    mpath = Path(out) / tune.MANIFEST
+    man = json.loads(mpath.read_text()) if mpath.exists() else {}
+    if hist:
+        plot_history(hist, Path(out) / "objective.png", f"mjx-walk tune {name}", man.get("baseline"))
+    return man
+
+
 def _resume_cmd(a) -> str:
     cmd = ["mjx-walk", "tune", a.spec, "--out", a.out, "--resume"]
     if a.generations is not None:
@@ -131,14 +143,12 @@ def cmd_tune(a) -> int:
               f"finished are kept; once it can be written, resume: {_resume_cmd(a)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        _plot(a.out, spec.name)  # of the generations finished
         print(f"\nmjx-walk tune: interrupted; the generation being run was discarded, the ones "
-              f"finished are kept in {a.out}; to resume: {_resume_cmd(a)}", file=sys.stderr)
+              f"finished are kept in {a.out} (objective.png drawn from them); to resume: "
+              f"{_resume_cmd(a)}", file=sys.stderr)
         return 130
-    hist = tune.read_history(a.out)
-    man = json.loads((Path(a.out) / tune.MANIFEST).read_text())
-    if hist:
-        plot_history(hist, Path(a.out) / "objective.png", f"mjx-walk tune {spec.name}",
-                     man.get("baseline"))
+    man = _plot(a.out, spec.name)
     if man.get("baseline"):
         print(f"mjx-walk tune: the start gains scored {man['baseline']['objective_draw0']:.6g} on "
               f"generation 0's draw", file=sys.stderr)

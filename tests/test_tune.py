@@ -299,3 +299,25 @@ def test_a_tune_dir_refuses_a_fresh_start_another_spec_and_an_empty_resume(tuned
         tune.run_tune(other, out, resume=True, engine=engine)
     with pytest.raises(tune.TuneError, match="nothing to resume"):
         tune.run_tune(spec(), tmp_path / "empty", resume=True, engine=engine)
+
+
+def test_ctrl_c_draws_the_objective_of_the_finished_generations(tmp_path, monkeypatch, capsys):
+    """Interrupted, ``mjx-walk tune`` still draws objective.png from the history on disk."""
+    import shutil
+    from pathlib import Path
+
+    p = tmp_path / "t.toml"
+    p.write_text(CPU)
+    out = tmp_path / "o"
+    hist = Path(__file__).resolve().parents[1] / "docs" / "results" / "tune_robust_cpu_history.csv"
+
+    def interrupted(spec, out_dir, **kw):
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        shutil.copy(hist, Path(out_dir) / "history.csv")  # two finished generations, say
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tune, "run_tune", interrupted)
+    assert cli.main(["tune", str(p), "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "objective.png drawn" in err and "--resume" in err
+    assert (out / "objective.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -50,7 +50,7 @@ class SimConfig(PhysicsParams):
     matmul_precision: Literal["highest", "high", "default"] = "highest"
     # How batched Cholesky factorisations lower on a CPU: "xla" (a loop of plain XLA ops),
     # "lapack" (jaxlib's kernel, which deadlocks XLA's CPU thread pool at 64+ walkers), "auto"
-    # (LAPACK up to 32 walkers, where it is faster and never hung; the loop above): xla_cpu.py.
+    # (LAPACK up to 16 walkers, where it is faster; a hang was seen at 32; the loop above): xla_cpu.py.
     cpu_cholesky: Literal["auto", "xla", "lapack"] = "auto"
 
     def validate(self) -> None:

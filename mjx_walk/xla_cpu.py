@@ -15,7 +15,7 @@ reproducer in ``tests/test_xla_cpu.py``). It needs a batch large enough for the 
 ``use_cpu_cholesky("auto")`` (the default, called by ``Engine``) lowers ``cholesky_p`` on the CPU
 to :func:`loop_cholesky` (plain XLA ops in a 27-step loop, no custom call, no thread pool of its
 own) for batches of more than ``LAPACK_MAX_BATCH`` matrices, and keeps LAPACK up to it, where no
-hang was ever seen and where LAPACK is faster (the measurements behind the threshold:
+hang has been seen (one was, at 32) and where LAPACK is faster (the measurements behind the threshold:
 docs/benchmarks.md, "Measurements behind code choices").
 ``"xla"`` uses the loop at every batch, ``"lapack"`` JAX's own lowering at every batch. GPUs are
 not affected (their lowering is cuSOLVER's). The choice is process-wide (a JAX lowering rule)
@@ -29,7 +29,7 @@ import math
 import jax.numpy as jnp
 from jax import lax
 
-LAPACK_MAX_BATCH = 32  # "auto": LAPACK for batches of at most this many matrices, the loop above
+LAPACK_MAX_BATCH = 16  # "auto": LAPACK for batches of at most this many matrices, the loop above
 
 
 def loop_cholesky(a):

@@ -57,7 +57,8 @@ _JAX_CACHE_HITS = [0]
 
 # modules that only drive runs or present results: editing them does not change a program
 EDGE_MODULES = ("__main__.py", "cli.py", "sweep_cli.py", "view_cli.py", "sweep/", "report.py",
-                "viz.py", "bench.py", "configio.py", "progress.py", "provenance.py", "runtime.py")
+                "viz.py", "fig7.py", "render.py", "plots.py", "bench.py", "configio.py", "progress.py",
+                "provenance.py", "runtime.py")
 
 
 def _count_jax_cache_hits(event: str, **kwargs) -> None:
@@ -140,7 +141,7 @@ def code_hash() -> str:
 def environment() -> dict[str, Any]:
     """What, besides the code and the inputs, decides the compiled program."""
     dev = jax.local_devices()[0]
-    env = {
+    return {
         "format": FORMAT,
         "code": code_hash(),
         "versions": versions(),
@@ -151,7 +152,6 @@ def environment() -> dict[str, Any]:
         "jax_options": {k: str(getattr(jax.config, k)) for k in (
             "jax_enable_x64", "jax_default_matmul_precision", "jax_numpy_rank_promotion")},
     }
-    return env
 
 
 def key(static: Any, args: tuple) -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import shlex
 import sys
@@ -76,11 +75,11 @@ def plot_history(hist: list[dict], path: str | os.PathLike, title: str = "",
 
 def _plot(out, name: str) -> dict:
     """Draw DIR/objective.png from the finished generations (if any); the tune's manifest."""
-    from mjx_walk import tune
+    from mjx_walk import sweep, tune
 
     hist = tune.read_history(out)
-    mpath = Path(out) / tune.MANIFEST
-    man = json.loads(mpath.read_text()) if mpath.exists() else {}
+    rdir = sweep.RunDir(out, tune.MANIFEST, tune.TuneError, "tune")
+    man = rdir.read_manifest() if rdir.has_manifest() else {}
     if hist:
         plot_history(hist, Path(out) / "objective.png", f"mjx-walk tune {name}", man.get("baseline"))
     return man

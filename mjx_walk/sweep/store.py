@@ -336,9 +336,9 @@ class SweepStore(RunDir):
         old = None
         if self.has_manifest():
             try:
-                old = json.loads(self.manifest_path.read_text())
-            except (OSError, ValueError) as e:
-                raise SweepError(f"{self.manifest_path}: unreadable manifest ({e}); use a new --out") from None
+                old = self.read_manifest()
+            except SweepError as e:
+                raise SweepError(f"{e}; use a new --out") from None
             if old.get("digest") != digest:
                 raise SweepError(
                     f"{self.path} holds a different sweep ({old.get('walkers')} walkers of "

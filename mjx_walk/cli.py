@@ -110,20 +110,21 @@ def cmd_run(a) -> int:
     bar.close()
     t_done = res.ticks * cfg.sim.control_dt
     steps = res.ticks * sc.walkers
-    print(format_table(res.rows, SUMMARY_COLS))
-    n_div = sum(bool(r.get("diverged")) for r in res.rows)
-    n_fell = sum(r["fell"] and not r.get("diverged") for r in res.rows)
+    rows = res.rows
+    print(format_table(rows, SUMMARY_COLS))
+    n_div = int(res.metrics["diverged"].sum())
+    n_fell = int((res.metrics["fell"] & ~res.metrics["diverged"]).sum())
     print(f"\n{sc.walkers - n_fell - n_div}/{sc.walkers} walkers standing"
           f"{f', {n_div} diverged' if n_div else ''} after {t_done:g} s"
           f"{' (interrupted)' if interrupted else ''}; "
           f"rollout {compile_note(eng)}: {res.compile_s:.1f} s, "
           f"total {res.wall_s:.1f} s, "
           f"{steps / max(res.wall_s - res.compile_s, 1e-9):,.0f} walker-ticks/s")
-    missing = {r["missing"] for r in res.rows if r.get("missing")}
+    missing = {m for m in res.metrics["missing"] if m}
     for m in sorted(missing):
         print(f"not computed: {m}")
     meta = {"config": configio.to_dict(cfg), "config_path": a.config, "overrides": sets,
-            "walkers": res.rows, "wall_s": res.wall_s, "compile_s": res.compile_s,
+            "walkers": rows, "wall_s": res.wall_s, "compile_s": res.compile_s,
             "program": eng.exec_cache.get("segment"), "ticks": res.ticks, "simulated_s": t_done,
             "interrupted": interrupted, "device": str(jax.devices()[0])}
     from mjx_walk.atomic import write_json_atomic

@@ -159,10 +159,15 @@ class RunResult:
 
     state: WalkerState
     frames: Frame | None  # leaves shaped (n_frames, record, ...)
-    rows: list[dict]
+    metrics: metrics.Results  # one value per walker and metric, as columns
     wall_s: float
     compile_s: float
     ticks: int
+
+    @property
+    def rows(self) -> list[dict]:
+        """The metrics as one plain dict per walker (for JSON and printing)."""
+        return self.metrics.rows()
 
 
 def interp_speed(t, knots_t, knots_v):
@@ -595,7 +600,7 @@ class Engine:
         frames_all = None
         if record and out_frames:
             frames_all = jax.tree.map(lambda *xs: np.concatenate(xs), *out_frames)
-        rows = metrics.summarize(ws.acc, self.idx.total_mass, self.ctrl_dt,
+        res = metrics.summarize(ws.acc, self.idx.total_mass, self.ctrl_dt,
                                  np.asarray(params.steady_start)[:n_walkers], ticks * self.ctrl_dt)
-        return RunResult(state=ws, frames=frames_all, rows=rows, wall_s=wall, compile_s=compile_s,
+        return RunResult(state=ws, frames=frames_all, metrics=res, wall_s=wall, compile_s=compile_s,
                          ticks=ticks)

@@ -141,103 +141,234 @@ def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len
     )
 
 
-def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float | None = None
-              ) -> list[dict]:
-    """Per-walker summary dicts from (batched) accumulators, on the host.
+# The per-walker metrics of a run, in column order: name -> kind. Kinds: "bool", "int", "float"
+# (NaN where it could not be computed: null in Parquet), "time" (a float that does not apply to
+# every walker, NaN there: None in a row, null in Parquet) and "str".
+METRICS = {
+    "walker": "int", "fell": "bool", "t_fall": "time", "diverged": "bool", "t_diverged": "time",
+    "time": "float", "distance": "float", "steps": "int", "steady_steps": "int",
+    "speed_err_mean": "float", "speed_err_rms": "float", "speed_err_max": "float",
+    "speed_max": "float", "speed_min": "float", "step_length_mean": "float", "step_length_std": "float",
+    "push_dir_err_mean_deg": "float", "push_dir_err_max_deg": "float", "cap_activations": "int",
+    "unload_ticks": "int", "unload_longest_s": "float", "cost_of_transport": "float",
+    "pushes": "int", "push_end_tar": "int", "push_end_liftoff": "int", "push_end_timer": "int",
+    "push_timer_share": "float", "push_time_mean": "float", "push_impulse_ratio": "float",
+    "ssp_heel_share": "float", "ssp_toe_share": "float", "ssp_flat_share": "float",
+    "heel_toe_per_step": "float", "leg_gap_min": "float", "speed_inst_min": "float",
+    "speed_inst_max": "float", "speed_1s_min": "float", "speed_1s_max": "float", "missing": "str",
+}
+_DTYPES = {"bool": bool, "int": np.int64, "float": np.float64, "time": np.float64, "str": object}
 
-    A metric that cannot be computed is NaN (null in JSON and Parquet) and the row's ``missing``
-    says why, group by group (empty when everything was computed); ``t_fall`` is ``None`` for a
-    walker that did not fall, ``t_diverged`` for one that did not diverge; a diverged walker's
-    float metrics are all NaN (``_withhold``). ``steady_start`` (s, per walker or one value) and ``t_end`` (s)
-    let the reasons name the steady window.
+
+class Results:
+    """Per-walker results as columns (name -> numpy array of one value per walker): the one shape
+    from the accumulators (:func:`summarize`) to the Parquet chunks (``sweep.store``), the report,
+    the tune's objective and ``metrics.json``.
+
+    Floats are float64 with NaN where a value could not be computed or does not apply; a sweep's
+    table read back (:meth:`from_arrow`) gives the same columns, with its ids and swept values
+    beside the metrics. :meth:`row` / :meth:`rows` give plain dicts for JSON and printing (a
+    ``time`` metric that does not apply is ``None`` there).
+    """
+
+    __slots__ = ("columns", "kinds")
+
+    def __init__(self, columns: dict, kinds: dict | None = None):
+        cols = {k: np.asarray(v) for k, v in columns.items()}
+        lens = {len(v) for v in cols.values()}
+        if len(lens) > 1:
+            raise ValueError(f"columns of different lengths: {sorted(lens)}")
+        self.columns = cols
+        self.kinds = {k: (kinds or {}).get(k, METRICS.get(k)) for k in cols}
+
+    def __len__(self) -> int:
+        return len(next(iter(self.columns.values()))) if self.columns else 0
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __contains__(self, name) -> bool:
+        return name in self.columns
+
+    def names(self) -> list[str]:
+        return list(self.columns)
+
+    def take(self, index) -> "Results":
+        """The walkers ``index`` (a slice, an integer array or a boolean mask), as Results."""
+        return Results({k: v[index] for k, v in self.columns.items()}, self.kinds)
+
+    def row(self, i: int) -> dict:
+        """Walker ``i`` as a plain dict (Python scalars; NaN floats, None for a time that does not apply)."""
+        out = {}
+        for k, v in self.columns.items():
+            x = v[i]
+            x = x.item() if isinstance(x, np.generic) else x
+            kind = self.kinds[k]
+            if kind == "time" or (kind is None and isinstance(x, float) and x != x):
+                x = None if x != x else x
+            out[k] = x
+        return out
+
+    def rows(self) -> list[dict]:
+        return [self.row(i) for i in range(len(self))]
+
+    def arrow_columns(self, skip=("walker",)):
+        """``(fields, arrays)`` of the metric columns for an Arrow table (NaN -> null)."""
+        import pyarrow as pa
+
+        types = {"bool": pa.bool_(), "int": pa.int64(), "float": pa.float64(), "time": pa.float64(),
+                 "str": pa.string()}
+        fields, arrays = [], []
+        for k, v in self.columns.items():
+            if k in skip:
+                continue
+            typ = types[self.kinds[k]]
+            fields.append(pa.field(k, typ))
+            arrays.append(pa.array(v, type=typ, from_pandas=self.kinds[k] in ("float", "time")))
+        return fields, arrays
+
+    @classmethod
+    def from_rows(cls, rows: list[dict]) -> "Results":
+        """Rows (dicts with the same keys) as Results: None is NaN in a float column. For
+        hand-made rows (tests, foreign data); a run's metrics come from :func:`summarize`."""
+        if not rows:
+            raise ValueError("no rows")
+        cols, kinds = {}, {}
+        for k in rows[0]:
+            vals = [r[k] for r in rows]
+            kind = METRICS.get(k)
+            if kind is None:
+                kind = ("bool" if all(isinstance(v, bool) for v in vals)
+                        else "int" if all(isinstance(v, int) and not isinstance(v, bool) for v in vals)
+                        else "str" if all(isinstance(v, str) for v in vals) else "float")
+            if kind in ("float", "time"):
+                vals = [np.nan if v is None else float(v) for v in vals]
+            cols[k] = np.array(vals, dtype=_DTYPES[kind])
+            kinds[k] = kind
+        return cls(cols, kinds)
+
+    @classmethod
+    def from_arrow(cls, table) -> "Results":
+        """A table of rows (a sweep's chunks, a tune's generations) as Results: nulls are NaN in
+        float columns and None in the others; the metrics keep their kinds."""
+        cols, kinds = {}, {}
+        for name in table.column_names:
+            c = table.column(name)
+            cols[name] = c.to_numpy(zero_copy_only=False)
+            kinds[name] = METRICS.get(name)
+        return cls(cols, kinds)
+
+
+def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float | None = None
+              ) -> Results:
+    """Per-walker metrics from (batched) accumulators, on the host, as :class:`Results` columns.
+
+    A metric that cannot be computed is NaN and the row's ``missing`` says why, group by group
+    (empty when everything was computed); ``t_fall`` is NaN (None in a row) for a walker that did
+    not fall, ``t_diverged`` for one that did not diverge; a diverged walker's float metrics are
+    all NaN (``KEPT_WHEN_DIVERGED`` aside). ``steady_start`` (s, per walker or one value) and
+    ``t_end`` (s) let the reasons name the steady window. Arithmetic is in the accumulators'
+    float32, as a per-walker computation on numpy scalars would do it, then stored as float64.
     """
     a = jax.tree.map(np.asarray, acc)
     n = a.fell.shape[0]
+    f32, nan = np.float32, np.nan
     ss = np.broadcast_to(np.asarray(steady_start if steady_start is not None else np.nan, float), (n,))
-    rows = []
+
+    def where(ok, x):
+        return np.where(ok, np.asarray(x, np.float64), nan)
+
+    def div32(num, den):  # float32 sums over a count, NaN where the count is 0
+        den = np.asarray(den)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return where(den > 0, num / np.maximum(den, 1).astype(f32))
+
+    def share(num, den):  # counts over a count, float64, NaN where the count is 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(den > 0, num / np.maximum(den, 1), nan)
+
+    ns, pt = a.n_steady, a.push_ticks
+    npush, nssp = a.pushes.sum(axis=1), a.ssp_ticks.sum(axis=1)
+    steady = ns > 0
+    lm32 = a.len_sum / np.maximum(ns, 1).astype(f32)
+    var32 = a.len_sq / np.maximum(ns, 1).astype(f32) - (lm32.astype(np.float64) ** 2).astype(f32)
+    dist32 = a.y - a.y0
+    dist = dist32.astype(np.float64)
+    cot_ok = dist > 0.05
+    denom = (total_mass * G * np.where(cot_ok, dist, 1.0)).astype(f32)
+    band, mband = a.v_inst_max > -1e8, a.v_avg_max > -1e8
+    cols = {
+        "walker": np.arange(n, dtype=np.int64),
+        "fell": a.fell.astype(bool),
+        "t_fall": where(a.fell, a.t_fall),
+        "diverged": a.diverged.astype(bool),
+        "t_diverged": where(a.diverged, a.t_div),
+        "time": a.t.astype(np.float64),
+        "distance": dist,
+        "steps": a.steps.astype(np.int64),
+        "steady_steps": ns.astype(np.int64),
+        "speed_err_mean": div32(a.err_sum, ns),
+        "speed_err_rms": where(steady, np.sqrt(a.err_sq / np.maximum(ns, 1).astype(f32))),
+        "speed_err_max": where(steady, a.err_max),
+        "speed_max": where(steady, a.v_max),
+        "speed_min": where(steady, a.v_min),
+        "step_length_mean": where(steady, lm32),
+        "step_length_std": where(steady, np.sqrt(np.maximum(var32, f32(0.0)))),
+        "push_dir_err_mean_deg": where(pt > 0, np.degrees(a.push_err_sum / np.maximum(pt, 1).astype(f32))),
+        "push_dir_err_max_deg": where(pt > 0, np.degrees(a.push_err_max)),
+        "cap_activations": a.cap_count.astype(np.int64),
+        "unload_ticks": a.unload_ticks.astype(np.int64),
+        "unload_longest_s": a.unload_max_run * dt,
+        "cost_of_transport": where(cot_ok, a.energy / denom),
+        "pushes": npush.astype(np.int64),
+        "push_end_tar": a.pushes[:, 0].astype(np.int64),
+        "push_end_liftoff": a.pushes[:, 1].astype(np.int64),
+        "push_end_timer": a.pushes[:, 2].astype(np.int64),
+        "push_timer_share": share(a.pushes[:, 2], npush),
+        "push_time_mean": div32(a.push_time_sum, npush),
+        "push_impulse_ratio": where(a.impulse_cmd > 0, a.impulse / np.where(a.impulse_cmd > 0, a.impulse_cmd, f32(1))),
+        "ssp_heel_share": share(a.ssp_ticks[:, 0], nssp),
+        "ssp_toe_share": share(a.ssp_ticks[:, 1], nssp),
+        "ssp_flat_share": share(a.ssp_ticks[:, 2], nssp),
+        "heel_toe_per_step": a.heel_toe / np.maximum(a.steps, 1),
+        "leg_gap_min": a.leg_gap_min.astype(np.float64),
+        "speed_inst_min": where(band, a.v_inst_min),
+        "speed_inst_max": where(band, a.v_inst_max),
+        "speed_1s_min": where(mband, a.v_avg_min),
+        "speed_1s_max": where(mband, a.v_avg_max),
+    }
+    div = cols["diverged"]
+    for k, kind in METRICS.items():  # a diverged walker's float metrics are withheld
+        if kind == "float" and k not in KEPT_WHEN_DIVERGED:
+            cols[k] = np.where(div, nan, cols[k])
+    res = Results({**cols, "missing": np.empty(n, object)})
     for i in range(n):
-        ns = int(a.n_steady[i])
-        mean = float(a.err_sum[i] / ns) if ns else float("nan")
-        rms = float(np.sqrt(a.err_sq[i] / ns)) if ns else float("nan")
-        lm = float(a.len_sum[i] / ns) if ns else float("nan")
-        lstd = float(np.sqrt(max(a.len_sq[i] / ns - lm**2, 0.0))) if ns else float("nan")
-        dist = float(a.y[i] - a.y0[i])
-        pt = int(a.push_ticks[i])
-        npush = int(a.pushes[i].sum())
-        nssp = int(a.ssp_ticks[i].sum())
-        band = bool(a.v_inst_max[i] > -1e8)
-        mband = bool(a.v_avg_max[i] > -1e8)
-        rows.append({
-            "walker": i,
-            "fell": bool(a.fell[i]),
-            "t_fall": float(a.t_fall[i]) if bool(a.fell[i]) else None,
-            "diverged": bool(a.diverged[i]),
-            "t_diverged": float(a.t_div[i]) if bool(a.diverged[i]) else None,
-            "time": float(a.t[i]),
-            "distance": dist,
-            "steps": int(a.steps[i]),
-            "steady_steps": ns,
-            "speed_err_mean": mean,
-            "speed_err_rms": rms,
-            "speed_err_max": float(a.err_max[i]) if ns else float("nan"),
-            "speed_max": float(a.v_max[i]) if ns else float("nan"),
-            "speed_min": float(a.v_min[i]) if ns else float("nan"),
-            "step_length_mean": lm,
-            "step_length_std": lstd,
-            "push_dir_err_mean_deg": float(np.degrees(a.push_err_sum[i] / pt)) if pt else float("nan"),
-            "push_dir_err_max_deg": float(np.degrees(a.push_err_max[i])) if pt else float("nan"),
-            "cap_activations": int(a.cap_count[i]),
-            "unload_ticks": int(a.unload_ticks[i]),
-            "unload_longest_s": float(a.unload_max_run[i] * dt),
-            "cost_of_transport": float(a.energy[i] / (total_mass * G * dist)) if dist > 0.05 else float("nan"),
-            "pushes": npush,
-            "push_end_tar": int(a.pushes[i][0]),
-            "push_end_liftoff": int(a.pushes[i][1]),
-            "push_end_timer": int(a.pushes[i][2]),
-            "push_timer_share": float(a.pushes[i][2] / npush) if npush else float("nan"),
-            "push_time_mean": float(a.push_time_sum[i] / npush) if npush else float("nan"),
-            "push_impulse_ratio": float(a.impulse[i] / a.impulse_cmd[i]) if a.impulse_cmd[i] > 0 else float("nan"),
-            "ssp_heel_share": float(a.ssp_ticks[i][0] / nssp) if nssp else float("nan"),
-            "ssp_toe_share": float(a.ssp_ticks[i][1] / nssp) if nssp else float("nan"),
-            "ssp_flat_share": float(a.ssp_ticks[i][2] / nssp) if nssp else float("nan"),
-            "heel_toe_per_step": float(a.heel_toe[i] / max(int(a.steps[i]), 1)),
-            "leg_gap_min": float(a.leg_gap_min[i]),
-            "speed_inst_min": float(a.v_inst_min[i]) if band else float("nan"),
-            "speed_inst_max": float(a.v_inst_max[i]) if band else float("nan"),
-            "speed_1s_min": float(a.v_avg_min[i]) if mband else float("nan"),
-            "speed_1s_max": float(a.v_avg_max[i]) if mband else float("nan"),
-        })
-        if rows[-1]["diverged"]:
-            _withhold(rows[-1])
-        else:
-            rows[-1]["missing"] = _missing(rows[-1], float(ss[i]), t_end)
-    return rows
+        res.columns["missing"][i] = (_withheld(res.columns["t_diverged"][i]) if div[i]
+                                     else _missing(res, i, float(ss[i]), t_end))
+    return res
 
 
 KEPT_WHEN_DIVERGED = ("time", "t_fall", "t_diverged")  # the float entries a diverged row keeps
 
 
-def _withhold(r: dict) -> None:
-    """A diverged walker's row: every float metric NaN (null in JSON and Parquet, left out of
-    means), the flags, event counts up to the divergence and the times kept, ``missing`` saying why."""
-    for k, v in r.items():
-        if isinstance(v, float) and k not in KEPT_WHEN_DIVERGED:
-            r[k] = float("nan")
-    r["missing"] = (f"all float metrics: the state diverged at {r['t_diverged']:.3f} s (non-finite or "
-                    f"past any physical speed; frozen since), so they are withheld")
+def _withheld(t_diverged: float) -> str:
+    """``missing`` of a diverged walker's row (its float metrics are NaN, :func:`summarize`)."""
+    return (f"all float metrics: the state diverged at {t_diverged:.3f} s (non-finite or "
+            f"past any physical speed; frozen since), so they are withheld")
 
 
-def _missing(r: dict, steady_start: float, t_end: float | None) -> str:
-    """Why the row's empty metrics are empty, as ``"group: reason; ..."`` ("" if none is)."""
+def _missing(res: Results, i: int, steady_start: float, t_end: float | None) -> str:
+    """Why walker ``i``'s empty metrics are empty, as ``"group: reason; ..."`` ("" if none is)."""
+    c = res.columns
     def window() -> str:
         if t_end is not None and steady_start == steady_start and steady_start >= t_end - 1e-9:
             return (f"the steady window starts at {steady_start:g} s, at or after the end of the "
                     f"run ({t_end:g} s)")
-        if r["fell"] and steady_start == steady_start and r["t_fall"] < steady_start:
-            return f"fell at {r['t_fall']:.2f} s, before the steady window (from {steady_start:g} s)"
+        if c["fell"][i] and steady_start == steady_start and c["t_fall"][i] < steady_start:
+            return f"fell at {c['t_fall'][i]:.2f} s, before the steady window (from {steady_start:g} s)"
         return "no step completed in the steady window"
 
-    nan = lambda k: r[k] != r[k]
+    nan = lambda k: bool(np.isnan(c[k][i]))
     out = []
     if nan("speed_err_mean"):
         out.append(f"speed_err_*, speed_max/min, step_length_*: {window()}")

@@ -212,10 +212,6 @@ class SweepReport:
     skipped: list = dataclasses.field(default_factory=list)  # (chunk path, reason) left out
 
 
-def _columns(table) -> dict:
-    return {name: table.column(name).to_numpy(zero_copy_only=False) for name in table.column_names}
-
-
 def _check_axis(name: str, axes: list[str], flag: str) -> str:
     if name in axes:
         return name
@@ -231,10 +227,10 @@ def sweep_report(out_dir, x: str | None = None, y: str | None = None, top: int =
     out, mpath = store.path, store.manifest_path
     skipped: list = []
     try:
-        man, table = store.read(NEEDS_REPORT, skipped)
+        man, results = store.read(NEEDS_REPORT, skipped)
     except SweepError as e:
         raise ReportError(str(e)) from None
-    cols = _columns(table)
+    cols = results.columns
     axes = list(man["axes"])
     missing = [a for a in axes + ROW_COLS if a not in cols]
     if missing:

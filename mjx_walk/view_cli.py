@@ -88,12 +88,12 @@ def load_sweep(path: str) -> tuple[dict, list[dict]]:
                         "pass a .toml config to view walkers of a config instead")
     skipped: list = []
     try:
-        manifest, table = store.read(NEEDS_VIEW, skipped)
+        manifest, results = store.read(NEEDS_VIEW, skipped)
     except SweepError as e:  # (names the file and why, on its one line)
         raise ViewError(str(e)) from None
     for fn, why in skipped:
         print(f"mjx-walk view: skipped {fn}: {why}", file=sys.stderr)
-    rows = table.to_pylist()
+    rows = results.rows()
     if not rows:
         raise ViewError(f"{path}: the Parquet files under {store.chunks}/ hold no rows")
     return manifest, rows
@@ -140,7 +140,7 @@ def simulate(jobs, duration: float, record_hz: float = 60.0, log=print, reporter
         log(f"  simulated {len(members)} walker(s) x {duration:g} s in {time.perf_counter() - t0:.1f} s "
             f"(rollout {cli.compile_note(eng)}: {res.compile_s:.1f} s)")
         for r, (j, wid, _, _) in enumerate(members):
-            out[j] = (wid, viz.walker_frames(res.frames, r), eng.mj_model, res.rows[r])
+            out[j] = (wid, viz.walker_frames(res.frames, r), eng.mj_model, res.metrics.row(r))
     return out
 
 
@@ -190,13 +190,16 @@ def _jobs_from_sweep(a):
 def compare_row(stored: dict, got: dict) -> list[tuple[str, object, object]]:
     """``(key, stored, now)`` for each metric of ``got`` that differs from the sweep's ``stored``
     row (NaN, an uncomputable metric, is stored as a null)."""
+    def null(v):
+        return v is None or (isinstance(v, float) and v != v)
+
     diffs = []
     for k, v in got.items():
         if k == "walker":
             continue
-        now = None if isinstance(v, float) and v != v else v
-        if k not in stored or stored[k] != now:
-            diffs.append((k, stored.get(k), now))
+        now = None if null(v) else v
+        if k not in stored or (stored[k] != now and not (null(stored[k]) and now is None)):
+            diffs.append((k, None if null(stored.get(k)) else stored.get(k), now))
     return diffs
 
 

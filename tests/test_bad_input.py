@@ -26,6 +26,7 @@ from typing import NamedTuple
 import pytest
 
 from mjx_walk import cli, config, engine, inputs, report, sweep, view_cli  # noqa: F401  (imports JAX once)
+from mjx_walk.metrics import Results
 
 LIMIT_S = 3.0  # any case: well under the ~1 min of a compile, or a simulation
 HANG_LIMIT_S = 1.0  # the cases that used to hang (or allocate without bound)
@@ -174,7 +175,7 @@ def make_sweep_dir(out: Path, text: str = SPEC, batch: int = 2) -> sweep.Spec:
     for k in range(math.ceil(len(ws) / batch)):
         part = ws[k * batch:(k + 1) * batch]
         rows = [_row(spec.walker_values(w.index)["controller.k1"]) for w in part]
-        store.write_chunk(k, sweep.rows_table(spec, part, rows, k))
+        store.write_chunk(k, sweep.rows_table(spec, part, Results.from_rows(rows), k))
     man = sweep.new_manifest(spec, batch, git={})
     man["status"] = "complete"
     store.write_manifest(man)
@@ -279,8 +280,9 @@ class FakeEngine:
 
         FakeEngine.runs.append(sorted(p.name for p in Path("runs").iterdir()) if Path("runs").is_dir() else [])
         n = self.cfg.scenario.walkers
-        rows = [{"walker": i, "fell": False, "distance": 0.1 * i, "missing": ""} for i in range(n)]
-        return types.SimpleNamespace(rows=rows, ticks=int(round(duration / self.cfg.sim.control_dt)),
+        rows = [{"walker": i, "fell": False, "diverged": False, "distance": 0.1 * i, "missing": ""}
+                for i in range(n)]
+        return types.SimpleNamespace(rows=rows, metrics=Results.from_rows(rows), ticks=int(round(duration / self.cfg.sim.control_dt)),
                                      compile_s=0.0, wall_s=0.01, frames=None)
 
 

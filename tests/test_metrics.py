@@ -66,3 +66,40 @@ def test_speed_bands_from_frames(recorded):
         ok = end_t >= cfg.scenario.steady_window_start - 1e-6
         assert row["speed_1s_min"] == pytest.approx(mov[ok].min(), abs=1e-5)
         assert row["speed_1s_max"] == pytest.approx(mov[ok].max(), abs=1e-5)
+
+
+def test_results_columns_rows_and_parquet_round_trip(tmp_path):
+    """summarize's columns: one kind per metric, NaN where a count is 0, None for a time that
+    does not apply in a row; a Parquet chunk read back is the same columns (nulls as NaN)."""
+    import jax
+    import pyarrow.parquet as pq
+
+    from mjx_walk import metrics, sweep
+    from mjx_walk.metrics import Results
+
+    acc = jax.tree.map(np.asarray, jax.vmap(metrics.init_acc)(np.array([0.0, 1.0, 2.0], np.float32)))
+    acc = acc.replace(fell=np.array([False, True, False]), t_fall=np.array([-1.0, 0.5, -1.0], np.float32),
+                      n_steady=np.array([4, 0, 2], np.int32), err_sum=np.array([0.2, 0.0, -0.1], np.float32),
+                      err_sq=np.array([0.04, 0.0, 0.02], np.float32), y=np.array([1.0, 1.02, 3.5], np.float32),
+                      energy=np.array([30.0, 1.0, 60.0], np.float32), t=np.array([2.0, 0.5, 2.0], np.float32))
+    res = metrics.summarize(acc, 30.0, 1e-3, 1.0, 2.0)
+    assert list(res.names()) == list(metrics.METRICS) and len(res) == 3
+    for k, kind in metrics.METRICS.items():
+        assert res[k].dtype == np.dtype(metrics._DTYPES[kind]), k
+    np.testing.assert_allclose(res["speed_err_mean"][[0, 2]], [0.05, -0.05], rtol=1e-6)
+    assert np.isnan(res["speed_err_mean"][1]) and np.isnan(res["cost_of_transport"][1])  # 2 cm walked
+    np.testing.assert_allclose(res["cost_of_transport"][[0, 2]], [30.0 / (30 * 9.81), 60.0 / (30 * 9.81 * 1.5)], rtol=1e-6)
+    r0, r1 = res.row(0), res.row(1)
+    assert r0["t_fall"] is None and r1["t_fall"] == 0.5 and isinstance(r0["steps"], int)
+    assert r1["speed_err_rms"] != r1["speed_err_rms"]  # NaN stays NaN in a row (null in JSON)
+    assert "fell at 0.50 s, before the steady window" in r1["missing"] and r0["missing"].startswith("speed_inst_")
+    spec = sweep.parse_spec('[[axis]]\nname = "controller.k1"\nvalues = [1.0, 2.0, 3.0]\n')
+    pq.write_table(sweep.rows_table(spec, spec.walkers(), res, 0), tmp_path / "c.parquet")
+    back = Results.from_arrow(pq.read_table(tmp_path / "c.parquet"))
+    assert back.kinds["t_fall"] == "time" and back.kinds["controller.k1"] is None
+    for k in metrics.METRICS:
+        if k != "walker":
+            np.testing.assert_array_equal(back[k], res[k], err_msg=k)
+    assert back.row(1)["t_fall"] == 0.5 and back.row(0)["t_fall"] is None
+    with pytest.raises(sweep.SweepError, match="2 result rows for 3 walkers"):
+        sweep.rows_table(spec, spec.walkers(), res.take(slice(0, 2)), 0)

@@ -8,6 +8,7 @@ import math
 import pytest
 
 from mjx_walk import cli, report, sweep
+from mjx_walk.metrics import Results
 from mjx_walk import engine as engine_mod
 
 engine_mod.enable_compilation_cache()
@@ -36,7 +37,7 @@ def fake_sweep(tmp_path, text, metric_fn, batch=4):
     for k in range(math.ceil(len(ws) / batch)):
         part = ws[k * batch:(k + 1) * batch]
         rows = [metric_fn(spec.walker_values(w.index), w.replica) for w in part]
-        store.write_chunk(k, sweep.rows_table(spec, part, rows, k))
+        store.write_chunk(k, sweep.rows_table(spec, part, Results.from_rows(rows), k))
     man["status"] = "complete"
     store.write_manifest(man)
     return spec, out
@@ -95,7 +96,7 @@ def test_heat_map_cells_average_the_other_axes(tmp_path):
     spec, out = fake_sweep(tmp_path, GRID, grid_metrics)
     import pyarrow.dataset as ds
 
-    cols = report._columns(ds.dataset(str(out / "chunks")).to_table())
+    cols = Results.from_arrow(ds.dataset(str(out / "chunks")).to_table()).columns
     cell = {k: report.group_stats(cols, idx) for k, idx in report.groups(cols, ["controller.k1", "controller.k2"])}
     assert cell[(100.0, 10.0)]["survival"] == 0.0 and cell[(100.0, 10.0)]["t_fall_mean"] == pytest.approx(0.75)
     assert cell[(300.0, 20.0)]["survival"] == 0.5 and cell[(300.0, 20.0)]["walkers"] == 4

@@ -14,6 +14,7 @@ import pytest
 from mjx_walk import cli, sweep, tune
 from mjx_walk import engine as engine_mod
 from mjx_walk.tune import TuneSpecError, parse_tune_spec
+from mjx_walk.metrics import Results
 
 engine_mod.enable_compilation_cache()
 
@@ -152,20 +153,20 @@ def test_any_fall_ranks_below_any_walker_that_stays_up_then_time_then_speed():
         _row(diverged=True, t_div=0.5 * T, rms=float("nan")),  # diverged: a fall at t_diverged
     ]
     valid = np.array([True, True, True, True, True])
-    o = tune.objective(s, rows, valid, np.zeros(5))
+    o = tune.objective(s, Results.from_rows(rows), valid, np.zeros(5))
     j = o["objective"]
     assert list(np.argsort(j)) == [1, 0, 2, 4, 3]
     assert j[0] < tune.J_FALL <= j[2]
     assert math.isclose(j[1], 0.01 + 0.5 * 0.02 + 0.1 * 0.2, rel_tol=1e-12)
     assert math.isclose(j[3], tune.J_FALL + 10 * 0.8, rel_tol=1e-9)
     assert list(o["walkers_up"]) == [1, 1, 0, 0, 0]
-    bad = tune.objective(s, rows, np.array([True, False, True, True, True]), np.zeros(5))["objective"]
+    bad = tune.objective(s, Results.from_rows(rows), np.array([True, False, True, True, True]), np.zeros(5))["objective"]
     assert bad[1] == tune.J_INVALID and bad[1] > j.max()
 
 
 def test_walker_lost_counts_the_earlier_of_fall_and_divergence():
-    lost = tune.walker_lost([_row(), _row(fell=True, t_fall=1.0), _row(fell=True, t_fall=1.5, diverged=True,
-                                                                       t_div=0.5)], 2.0)
+    lost = tune.walker_lost(Results.from_rows([_row(), _row(fell=True, t_fall=1.0),
+                                                _row(fell=True, t_fall=1.5, diverged=True, t_div=0.5)]), 2.0)
     np.testing.assert_allclose(lost, [0.0, 0.5, 0.75])
 
 

@@ -167,8 +167,7 @@ def run_sweep(spec: Spec, out_dir: str | os.PathLike, batch: int | None = None,
 
                 # chunks are padded to the chunk size already (chunk_params): no engine padding
                 res = eng.run(params, spec.duration, record=0, progress=cb, stage=rep.stage, pad=False)
-                rows = res.rows[:len(ws)]  # padded walkers dropped
-                store.write_chunk(k, rows_table(spec, ws, rows, k))
+                store.write_chunk(k, rows_table(spec, ws, res.metrics.take(slice(0, len(ws))), k))  # padding dropped
                 compiled_now = eng.compile_count > c_before
                 run_s = res.wall_s - (res.compile_s if compiled_now else 0.0)
                 done += len(ws)

@@ -8,7 +8,7 @@ layout::
     DIR/chunks/chunk-NNNNN.parquet   one row per walker: "walker" (its id, unique in the sweep),
                                "point", "replica", "seed" (the walker's PRNG seed), "chunk", every
                                swept value under its dotted name (non-scalar values as JSON text)
-                               and the metrics of ``metrics.summarize`` (NaN and None as nulls)
+                               and the metrics (``metrics.Results``, NaN as null)
     DIR/quarantine/            bad chunk files a resumed sweep moved aside (never deleted)
     DIR/processes/pNNN.json    a sweep shared by several processes: each one's sessions and timings
 
@@ -165,8 +165,9 @@ def axis_columns(spec: Spec) -> dict:
     return out
 
 
-def rows_table(spec: Spec, walkers: list[Walker], rows: list[dict], chunk: int):
-    """One Arrow table of walker rows: ids, swept values, metrics."""
+def rows_table(spec: Spec, walkers: list[Walker], results, chunk: int):
+    """One Arrow table of walker rows: ids, swept values, then the metrics (``metrics.Results``
+    columns, NaN and None as nulls)."""
     import pyarrow as pa
 
     cols: dict[str, Any] = {}
@@ -175,26 +176,22 @@ def rows_table(spec: Spec, walkers: list[Walker], rows: list[dict], chunk: int):
            "replica": [w.replica for w in walkers], "seed": [w.seed for w in walkers],
            "chunk": [chunk] * len(walkers)}
     for key, vals in ids.items():
-        cols[key] = vals
+        cols[key] = pa.array(vals, pa.int64())
         fields.append(pa.field(key, pa.int64()))
     acols = axis_columns(spec)
     for j, a in enumerate(spec.axes):
         typ, stored = acols[a.name]
         idx = [a.values.index(spec.points[w.point][j]) for w in walkers]
-        cols[a.name] = [stored[i] for i in idx]
+        cols[a.name] = pa.array([stored[i] for i in idx], typ)
         fields.append(pa.field(a.name, typ))
-    metric_keys = [k for k in rows[0] if k != "walker"]
-    for k in metric_keys:
-        if k in cols:
-            raise SweepError(f"metric {k!r} collides with a column name")
-        v0 = rows[0][k]
-        typ = (pa.bool_() if isinstance(v0, bool) else pa.int64() if isinstance(v0, int)
-               else pa.string() if isinstance(v0, str) else pa.float64())
-        # a metric that could not be computed (NaN) or does not apply (None) is a null
-        cols[k] = [None if v is None or (isinstance(v, float) and v != v) else v
-                   for v in (r[k] for r in rows)]
-        fields.append(pa.field(k, typ))
-    return pa.Table.from_pydict(cols, schema=pa.schema(fields))
+    if len(results) != len(walkers):
+        raise SweepError(f"{len(results)} result rows for {len(walkers)} walkers")
+    for f, arr in zip(*results.arrow_columns()):
+        if f.name in cols:
+            raise SweepError(f"metric {f.name!r} collides with a column name")
+        cols[f.name] = arr
+        fields.append(f)
+    return pa.Table.from_arrays(list(cols.values()), schema=pa.schema(fields))
 
 
 def new_manifest(spec: Spec, batch: int, digest: str | None = None, git: dict | None = None) -> dict:
@@ -414,10 +411,12 @@ class SweepStore(RunDir):
         return t.sort_by("walker")
 
     def read(self, require: dict[str, str] | None = None, skipped: list | None = None):
-        """``(manifest, rows table)`` for a reader: the manifest checked for ``require``, the
-        rows as :meth:`read_rows` gives them."""
+        """``(manifest, results)`` for a reader: the manifest checked for ``require``, the rows
+        of :meth:`read_rows` as ``metrics.Results`` columns (ids, swept values, metrics)."""
+        from mjx_walk.metrics import Results
+
         man = self.manifest(require)
-        return man, self.read_rows(skipped)
+        return man, Results.from_arrow(self.read_rows(skipped))
 
 
 def read_rows(out_dir: str | os.PathLike, skipped: list | None = None):

@@ -112,25 +112,21 @@ def valid_candidates(spec: TuneSpec, vals: dict) -> np.ndarray:
     return ok
 
 
-def walker_lost(rows: list[dict], duration: float) -> np.ndarray:
+def walker_lost(results, duration: float) -> np.ndarray:
     """Share of the scenario each walker did not walk (0: stayed up; diverged counts as fallen)."""
-    out = np.zeros(len(rows))
-    for i, r in enumerate(rows):
-        t = r.get("t_diverged") if r.get("diverged") else None
-        if r.get("fell"):
-            t = r["t_fall"] if t is None else min(t, r["t_fall"])
-        if t is not None:
-            out[i] = min(max(1.0 - t / duration, 1e-6), 1.0)
-    return out
+    t = np.where(results["diverged"], results["t_diverged"], np.nan)
+    t = np.where(results["fell"], np.fmin(t, results["t_fall"]), t)
+    return np.where(np.isnan(t), 0.0, np.clip(1.0 - t / duration, 1e-6, 1.0))
 
 
-def objective(spec: TuneSpec, rows: list[dict], valid: np.ndarray, penalty: np.ndarray) -> dict:
-    """Staged objective per candidate (see the module docstring) and its parts, arrays (P,)."""
+def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -> dict:
+    """Staged objective per candidate (see the module docstring) and its parts, arrays (P,);
+    ``results``: the generation's ``metrics.Results`` (candidate-major)."""
     pop, w = spec.population, spec.walkers_per_candidate
-    lost = walker_lost(rows, spec.duration).reshape(pop, w)
+    lost = walker_lost(results, spec.duration).reshape(pop, w)
 
     def col(key):
-        a = np.array([np.nan if r.get(key) is None else float(r[key]) for r in rows], np.float64)
+        a = np.asarray(results[key], np.float64)
         return np.clip(np.where(np.isfinite(a), a, TERM_CLIP), 0.0, TERM_CLIP).reshape(pop, w)
 
     terms = {k: col(k).mean(axis=1) for k in OBJECTIVE_TERMS}
@@ -213,8 +209,8 @@ def evaluate_baseline(spec: TuneSpec, eng, out: Path, rep) -> dict:
     draws = [generation_walkers(spec, p, draw=p) for p in range(pop)]
     t0 = time.perf_counter()
     res = eng.run(batch_params(eng, spec, draws, vals), spec.duration, record=0, stage=rep.stage)
-    obj = objective(spec, res.rows, np.ones(pop, bool), np.zeros(pop))
-    table = _generation_table(spec, -1, vals, obj, res.rows, draws)
+    obj = objective(spec, res.metrics, np.ones(pop, bool), np.zeros(pop))
+    table = _generation_table(spec, -1, vals, obj, res.metrics, draws)
     sweep.write_parquet_atomic(table, out / BASELINE)
     j = obj["objective"]
     row = {"objective_draw0": float(j[0]), "objective_median": float(np.median(j)),
@@ -292,34 +288,29 @@ def tuned_config_text(spec: TuneSpec, values: dict, out: Path, objective_value: 
     return "\n".join(lines) + "\n"
 
 
-def _generation_table(spec: TuneSpec, g: int, vals: dict, obj: dict, rows: list[dict], walkers):
-    """One row per evaluated walker: generation, candidate, gains, case, seed, objective, metrics.
+def _generation_table(spec: TuneSpec, g: int, vals: dict, obj: dict, results, walkers):
+    """One row per evaluated walker: generation, candidate, gains, case, seed, objective, metrics
+    (non-finite values as nulls).
 
     ``walkers``: the (case, config) list every candidate ran, or one such list per candidate."""
     import pyarrow as pa
 
-    w = spec.walkers_per_candidate
+    w, n = spec.walkers_per_candidate, len(results)
     per = walkers if walkers and isinstance(walkers[0], list) else None
-    cols: dict[str, list] = {"generation": [], "candidate": [], "case": [], "seed": []}
-    for gname in vals:
-        cols[gname] = []
-    cols["objective"] = []
-    keys = [k for k in rows[0] if k not in ("walker", "missing")] if rows else []
-    for k in keys:
-        cols[k] = []
-    for i, r in enumerate(rows):
-        p, j = divmod(i, w)
-        ci, cfg = (per[p] if per is not None else walkers)[j]
-        cols["generation"].append(g)
-        cols["candidate"].append(p)
-        cols["case"].append(spec.cases[ci].name)
-        cols["seed"].append(cfg.scenario.seed)
-        for gname, v in vals.items():
-            cols[gname].append(float(v[p]))
-        cols["objective"].append(float(obj["objective"][p]))
-        for k in keys:
-            v = r.get(k)
-            cols[k].append(None if isinstance(v, float) and not math.isfinite(v) else v)
+    cand = np.arange(n) // w
+    pairs = [(per[p] if per is not None else walkers)[i % w] for i, p in enumerate(cand)]
+    cols = {"generation": pa.array(np.full(n, g), pa.int64()), "candidate": pa.array(cand, pa.int64()),
+            "case": pa.array([spec.cases[ci].name for ci, _ in pairs], pa.string()),
+            "seed": pa.array([cfg.scenario.seed for _, cfg in pairs], pa.int64())}
+    for gname, v in vals.items():
+        cols[gname] = pa.array(np.asarray(v, np.float64)[cand])
+    cols["objective"] = pa.array(np.asarray(obj["objective"], np.float64)[cand])
+    finite = results.take(slice(None))
+    for k, kind in finite.kinds.items():
+        if kind in ("float", "time"):
+            finite.columns[k] = np.where(np.isfinite(finite[k]), finite[k], np.nan)
+    for f, arr in zip(*finite.arrow_columns(skip=("walker", "missing"))):
+        cols[f.name] = arr
     return pa.table(cols)
 
 
@@ -407,7 +398,7 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
                     for n, v in vals.items()}
             params = batch_params(eng, spec, walkers, safe)
             res = eng.run(params, spec.duration, record=0, stage=rep.stage)
-            obj = objective(spec, res.rows, valid, penalty)
+            obj = objective(spec, res.metrics, valid, penalty)
             fit = np.asarray(obj["objective"], np.float32)
             state, _ = es.tell(k_tell, pop_u, jax.numpy.asarray(fit), state, es_params)
             ib = int(np.argmin(obj["objective"]))
@@ -424,7 +415,7 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
             row.update({f"best_{n}": v for n, v in bvals.items()})
             # commit order: the generation's rows, then the state (the commit point), then the
             # history and the tuned config (both rebuilt from the state on resume)
-            sweep.write_parquet_atomic(_generation_table(spec, g, vals, obj, res.rows, walkers),
+            sweep.write_parquet_atomic(_generation_table(spec, g, vals, obj, res.metrics, walkers),
                                        out / "generations" / f"gen-{g:05d}.parquet")
             save_state(out / STATE_FILE, state, key, g + 1, best)
             hist.append(row)

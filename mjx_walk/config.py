@@ -69,6 +69,9 @@ class SimConfig(PhysicsParams):
         _in("scan_unroll", self.scan_unroll, 1, 1000)
         if len(self.contact_solref) != 2 or self.contact_solref[0] <= 0:
             raise ValueError("contact_solref must be [timeconst > 0, dampratio]")
+        if len(self.self_collision_solref) != 2 or self.self_collision_solref[0] <= 0:
+            raise ValueError("self_collision_solref must be [timeconst > 0, dampratio]")
+        _in("self_collision_margin", self.self_collision_margin, 0.0, 0.05, "m")
 
     def ticks(self, duration: float) -> int:
         """Control ticks in ``duration`` seconds (at least one): the one rounding rule."""

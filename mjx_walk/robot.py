@@ -146,6 +146,11 @@ class PhysicsParams:
     eulerdamp: bool = True
     # Leg-leg contact pairs (calves and feet of opposite legs, frictionless, condim 1).
     self_collision: bool = True
+    # Their contact margin, m: the soft constraint acts once the geoms are closer than this and
+    # settles at this distance, so a soft contact's give stays outside the geometry (0: MuJoCo's
+    # default, the give is an overlap). Time constant and damping ratio of those pairs.
+    self_collision_margin: float = 0.0
+    self_collision_solref: tuple[float, ...] = (0.02, 1.0)
 
 
 # Fraction of torso mass that sits in the head sphere (the rest is the torso box).
@@ -279,7 +284,8 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
                           contype=0, conaffinity=0, group=3, rgba=[0.9, 0.4, 0.2, 0.0])
     if phys.self_collision:
         for g1, g2 in SELF_COLLISION_PAIRS:
-            spec.add_pair(name=f"{g1}--{g2}", geomname1=g1, geomname2=g2, condim=1)
+            spec.add_pair(name=f"{g1}--{g2}", geomname1=g1, geomname2=g2, condim=1,
+                          margin=phys.self_collision_margin, solref=list(phys.self_collision_solref))
 
     limits = {
         "waist": p.torque_waist, "hip": p.torque_hip, "knee": p.torque_knee,

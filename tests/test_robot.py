@@ -123,6 +123,40 @@ def test_legs_collide_with_each_other_through_explicit_pairs(model):
     assert leg_contacts(off, -0.2) == []
 
 
+def test_self_collision_margin_keeps_the_legs_apart_under_mujocos_dynamics():
+    """The pairs' margin: MuJoCo's own dynamics, in the air without gravity, the right hip rolled
+    into the left leg at full torque (150 N m) for 0.4 s. Without a margin the soft contact's give is an overlap (dist < 0); with
+    1 cm it settles outside the geometry (dist > 0), and the pair acts at a positive distance."""
+    def closest(margin):
+        m = robot.build_model(RobotParams(), robot.PhysicsParams(self_collision_margin=margin,
+                                                                 self_collision_solref=(0.01, 1.0)))
+        np.testing.assert_allclose(m.pair_margin, margin)
+        m.opt.gravity[:] = 0.0
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        d.qpos[2] += 0.2  # in the air: only leg-leg contacts can appear
+        a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "right_hip_roll")
+        pairs = {int(i) for i in range(m.npair)}
+        gaps, active = [], []
+        for _ in range(400):
+            d.ctrl[:] = 0.0
+            d.ctrl[a] = m.actuator_ctrlrange[a, 0]  # the right leg toward -X, at full torque
+            mujoco.mj_step(m, d)
+            legs = [c for c in d.contact[:d.ncon] if c.geom[0] >= 0 and
+                    {m.geom(int(c.geom[0])).name, m.geom(int(c.geom[1])).name} in
+                    [set(p) for p in robot.SELF_COLLISION_PAIRS]]
+            gaps += [c.dist for c in legs]
+            active += [c.dist for c in legs if d.efc_force[c.efc_address] > 1.0 and c.efc_address >= 0]
+        assert pairs and gaps, "the legs never came within the margin"
+        return min(gaps), active
+
+    soft, _ = closest(0.0)
+    held, active = closest(0.01)
+    assert soft < -5e-3  # the right calf pressed 5 mm or more into the left (7.7 mm measured)
+    assert held > 1e-3  # never closer than 1 mm (1.8 mm measured)
+    assert active and min(active) > 0.0  # pushing the legs apart before they touch
+
+
 def test_params_change_model():
     m = robot.build_model(RobotParams(torso_mass=20.0, thigh_length=0.4, total_height=1.5))
     assert m.body_mass.sum() == pytest.approx(35.0)

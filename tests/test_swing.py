@@ -55,3 +55,30 @@ def test_cop_roll_torque_saturates_to_foot():
     assert tau == pytest.approx(0.8 * 300 * 0.04)
     assert float(swing.cop_roll_torque(0.01, 0.0, 300.0, 0.04, 100.0, 0.0)) == pytest.approx(1.0)
     assert float(swing.cop_roll_torque(0.5, 0.0, 0.0, 0.04, 100.0, 0.0)) == 0.0
+
+
+def test_passing_clearance_holds_the_swing_foot_beside_the_stance_foot():
+    """A geometric reference: while the soles overlap fore-aft the target's lateral distance to
+    the stance sole (on the swing side) is at least width_min; far fore-aft it is unchanged; in
+    between (a 5 cm ramp) it never moves toward the stance foot; Y and Z are never touched."""
+    overlap, wmin = 0.135, 0.11
+    for _ in range(200):
+        side = rng.choice([-1.0, 1.0])
+        stance = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-1, 1), 0.0])
+        dy = rng.uniform(0.0, 0.3)
+        swing_sole = stance + np.array([0.0, rng.choice([-1, 1]) * dy, 0.05])
+        target = np.array([stance[0] + side * rng.uniform(-0.05, 0.25), rng.uniform(-1, 1), 0.1])
+        out = np.asarray(swing.passing_clearance(target, swing_sole, stance, side, wmin, overlap))
+        d_in, d_out = side * (target[0] - stance[0]), side * (out[0] - stance[0])
+        np.testing.assert_allclose(out[1:], target[1:], rtol=1e-6)
+        assert d_out >= d_in - 1e-6  # (float32)
+        if dy <= overlap:
+            assert d_out == pytest.approx(max(d_in, wmin), abs=1e-6)
+        elif dy >= overlap + 0.05:
+            assert d_out == pytest.approx(d_in, abs=1e-6)
+        else:
+            assert d_out <= max(d_in, wmin) + 1e-6
+    for x in (0.01, -0.03, 0.1 + 1e-7):  # width_min 0: off, bit for bit (a crossing target too)
+        t = np.array([x, 0.0, 0.1], np.float32)
+        off = np.asarray(swing.passing_clearance(t, np.zeros(3), np.full(3, 0.3e-7, np.float32), 1.0, 0.0, overlap))
+        np.testing.assert_array_equal(off, t)

@@ -113,6 +113,8 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(k.s_swing, k.swing_p0, x_land, y_land, ground, idx.ankle_height,
                                 p.swing_height, p.swing_xy_end)
+    target = swing.passing_clearance(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
+                                     p.swing_width_min, idx.heel_to_ankle + idx.toe_to_ankle)
     # After the push (DSP) the trailing leg lifts straight up first.
     lift = s.joint_anchor[ap[o]] + jnp.array([0.0, 0.0, p.swing_height])
     target = jnp.where(k.in_double, lift, target)

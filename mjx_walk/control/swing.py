@@ -73,6 +73,21 @@ def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance, xy_en
     return jnp.stack([x, y, z])
 
 
+def passing_clearance(target, swing_sole, stance_sole, side_sign, width_min, overlap):
+    """Swing ankle target kept ``width_min`` (m) to the swing side of the stance sole while the
+    feet overlap fore-aft (ours): the swing foot passes beside the stance foot, not through it.
+
+    ``overlap`` (m): the fore-aft distance between the soles below which they overlap (a foot
+    length); the floor fades in over the 5 cm before it. ``side_sign``: +1 when the swing leg is
+    on +X. Away from the stance foot, and with ``width_min`` 0, the target is unchanged (bitwise).
+    """
+    dy = jnp.abs(swing_sole[1] - stance_sole[1])
+    w = jnp.clip((overlap + 0.05 - dy) / 0.05, 0.0, 1.0)
+    d = side_sign * (target[0] - stance_sole[0])  # lateral distance, > 0 on the swing side
+    x = stance_sole[0] + side_sign * (d + w * jnp.maximum(width_min - d, 0.0))
+    return jnp.asarray(target).at[0].set(jnp.where(width_min > 0.0, x, target[0]))  # 0: exactly off
+
+
 def leg_ik(d_hip_ankle, l1, l2):
     """Hip roll, hip pitch, knee flexion that put the ankle at ``d`` from the hip (pelvis frame), rad."""
     dx, dy, dz = d_hip_ankle[0], d_hip_ankle[1], d_hip_ankle[2]

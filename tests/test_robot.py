@@ -136,7 +136,6 @@ def test_self_collision_margin_keeps_the_legs_apart_under_mujocos_dynamics():
         mujoco.mj_resetDataKeyframe(m, d, 0)
         d.qpos[2] += 0.2  # in the air: only leg-leg contacts can appear
         a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "right_hip_roll")
-        pairs = {int(i) for i in range(m.npair)}
         gaps, active = [], []
         for _ in range(400):
             d.ctrl[:] = 0.0
@@ -146,8 +145,8 @@ def test_self_collision_margin_keeps_the_legs_apart_under_mujocos_dynamics():
                     {m.geom(int(c.geom[0])).name, m.geom(int(c.geom[1])).name} in
                     [set(p) for p in robot.SELF_COLLISION_PAIRS]]
             gaps += [c.dist for c in legs]
-            active += [c.dist for c in legs if d.efc_force[c.efc_address] > 1.0 and c.efc_address >= 0]
-        assert pairs and gaps, "the legs never came within the margin"
+            active += [c.dist for c in legs if c.efc_address >= 0 and d.efc_force[c.efc_address] > 1.0]
+        assert m.npair and gaps, "the legs never came within the margin"
         return min(gaps), active
 
     soft, _ = closest(0.0)

@@ -198,22 +198,24 @@ class Results:
         return Results({k: v[index] for k, v in self.columns.items()}, self.kinds)
 
     def row(self, i: int) -> dict:
-        """Walker ``i`` as a plain dict (Python scalars; NaN floats, None for a time that does not apply)."""
-        out = {}
-        for k, v in self.columns.items():
-            x = v[i]
-            x = x.item() if isinstance(x, np.generic) else x
-            kind = self.kinds[k]
-            if kind == "time" or (kind is None and isinstance(x, float) and x != x):
-                x = None if x != x else x
-            out[k] = x
-        return out
+        """Walker ``i`` as a plain dict (see :meth:`rows`)."""
+        return self.take(slice(i, i + 1)).rows()[0]
 
     def rows(self) -> list[dict]:
-        return [self.row(i) for i in range(len(self))]
+        """One plain dict per walker: Python scalars, NaN floats, None for a time that does not
+        apply (and for a NaN in a column that is not a metric)."""
+        def plain(k, v):
+            vals = v.tolist()
+            if self.kinds[k] == "time" or (self.kinds[k] is None and v.dtype.kind == "f"):
+                vals = [None if x != x else x for x in vals]
+            return vals
 
-    def arrow_columns(self, skip=("walker",)):
-        """``(fields, arrays)`` of the metric columns for an Arrow table (NaN -> null)."""
+        cols = {k: plain(k, v) for k, v in self.columns.items()}
+        return [dict(zip(cols, vals)) for vals in zip(*cols.values())]
+
+    def arrow_columns(self, skip=("walker",), nonfinite_null: bool = False):
+        """``(fields, arrays)`` of the metric columns for an Arrow table (NaN -> null; with
+        ``nonfinite_null`` also +-inf)."""
         import pyarrow as pa
 
         types = {"bool": pa.bool_(), "int": pa.int64(), "float": pa.float64(), "time": pa.float64(),
@@ -222,9 +224,11 @@ class Results:
         for k, v in self.columns.items():
             if k in skip:
                 continue
-            typ = types[self.kinds[k]]
+            typ, floats = types[self.kinds[k]], self.kinds[k] in ("float", "time")
+            if floats and nonfinite_null:
+                v = np.where(np.isfinite(v), v, np.nan)
             fields.append(pa.field(k, typ))
-            arrays.append(pa.array(v, type=typ, from_pandas=self.kinds[k] in ("float", "time")))
+            arrays.append(pa.array(v, type=typ, from_pandas=floats))
         return fields, arrays
 
     @classmethod

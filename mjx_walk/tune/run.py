@@ -305,11 +305,7 @@ def _generation_table(spec: TuneSpec, g: int, vals: dict, obj: dict, results, wa
     for gname, v in vals.items():
         cols[gname] = pa.array(np.asarray(v, np.float64)[cand])
     cols["objective"] = pa.array(np.asarray(obj["objective"], np.float64)[cand])
-    finite = results.take(slice(None))
-    for k, kind in finite.kinds.items():
-        if kind in ("float", "time"):
-            finite.columns[k] = np.where(np.isfinite(finite[k]), finite[k], np.nan)
-    for f, arr in zip(*finite.arrow_columns(skip=("walker", "missing"))):
+    for f, arr in zip(*results.arrow_columns(skip=("walker", "missing"), nonfinite_null=True)):
         cols[f.name] = arr
     return pa.table(cols)
 

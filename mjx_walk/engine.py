@@ -323,6 +323,7 @@ class Engine:
         # scenario.variation: legs of another length stand as much higher (the hip-ankle line
         # scales with both segments; the controller's own geometry stays nominal)
         qpos = qpos.at[lay["qpos_z"]].add((p.var_leg_length - 1.0) * r * jnp.cos(a_lead))
+        q_hold = qpos[jnp.asarray(idx.joint_qadr)]  # the pose before the noise (joint order)
         key = jax.random.PRNGKey(p.seed)
         noise = jax.random.normal(key, (len(idx.joint_qadr),)) * p.init_noise
         qpos = qpos.at[jnp.asarray(idx.joint_qadr)].add(noise)
@@ -332,7 +333,7 @@ class Engine:
             qvel = qvel.at[0].set(jnp.where(stand, 0.0, -p.init_lateral_speed))
         d = mjx.make_data(self.mx, impl="jax").replace(qpos=qpos, qvel=qvel)
         d = mjx.forward(self.mx, d)
-        cst = initial_state(p.ctrl.f_init)
+        cst = initial_state(p.ctrl.f_init, q_hold=q_hold)
         cst = cst.replace(phase=jnp.where(stand, STAND, cst.phase).astype(jnp.int32))
         s = read_sensors(idx, self.mx, d)
         other = 1 - cst.stance

@@ -30,6 +30,34 @@ def test_leg_ik_against_forward_kinematics():
         np.testing.assert_allclose([r2, p2, k2], [roll, pitch, knee], atol=2e-3)
 
 
+def test_leg_fk_against_mujoco_kinematics_and_inverse_of_leg_ik():
+    """leg_fk: the hip-roll anchor -> ankle-pitch anchor vector in the pelvis frame, as MuJoCo's own
+    kinematics of the robot gives it for random hip roll, hip pitch and knee; leg_ik undoes it."""
+    import mujoco
+
+    from mjx_walk import robot
+    from mjx_walk.sensors import build_index
+
+    m = robot.build_model()
+    d = mujoco.MjData(m)
+    idx = build_index(m)
+    for _ in range(12):
+        side = int(rng.integers(2))
+        q = robot.standing_qpos().copy()
+        roll, pitch, knee = rng.uniform(-0.25, 0.25), rng.uniform(-0.5, 0.5), rng.uniform(0.1, 1.0)
+        for j, v in zip((idx.hip[side, 1], idx.hip[side, 2], idx.knee[side]), (roll, pitch, knee)):
+            q[idx.joint_qadr[j]] = v
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        hip = d.xanchor[idx.joint_id[idx.hip[side, 1]]]
+        ankle = d.xanchor[idx.joint_id[idx.ankle_pitch[side]]]
+        want = d.xmat[idx.pelvis].reshape(3, 3).T @ (ankle - hip)
+        got = np.asarray(swing.leg_fk(roll, pitch, knee, idx.thigh_length, idx.calf_length))
+        np.testing.assert_allclose(got, want, atol=1e-5)
+        back = [float(v) for v in swing.leg_ik(got, idx.thigh_length, idx.calf_length)]
+        np.testing.assert_allclose(back, [roll, pitch, knee], atol=1e-4)
+
+
 def test_step_length_and_landing_tar():
     v = np.linspace(0.0, 1.5, 16)
     lengths = np.array([float(swing.step_length(x, 0.1, 0.2)) for x in v])

@@ -60,6 +60,8 @@ class Tick:
     v_target: jax.Array  # target speed now, m/s
     swing_p0: jax.Array  # (3,) swing ankle position at lift-off, m
     tau_sw_pcs: jax.Array  # (3,) eq. (16) torque on the torso (set by the torso law), N m
+    t: jax.Array  # time, s
+    q_hold: jax.Array  # (nu,) standing pose (ControllerState.q_hold), rad
 
 
 def _pd(kp, kd, q_d, q, qd):
@@ -238,7 +240,38 @@ def arm_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     return tau.at[sh].add(_pd(p.kp_arm, p.kd_arm, arm_d, s.q[sh], s.qd[sh])), k
 
 
-LIMB_LAWS = (torso_law, trailing_leg_law, swing_leg_law, pelvis_law, stance_leg_law, arm_law)
+def stand_hold_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
+    """Standing by joint hold (ours, ``stand_hold_kp`` > 0): in STAND the leg joints hold the
+    initial pose, its pelvis shifted over ``stand_shift_time`` before the start toward the leading foot.
+
+    The shift (dx, dy), m, moves the pelvis over fixed soles: each leg's hip -> ankle vector of the
+    held pose (``swing.leg_fk``) less the shift, back through ``swing.leg_ik``, and the ankles turned
+    so each sole keeps its pitch and roll; a smoothstep in time that ends at ``start_time``. Off (0)
+    the leg torques of the other laws are unchanged (bitwise).
+    """
+    hip = jnp.asarray(idx.hip)
+    ap = jnp.asarray(idx.ankle_pitch)
+    ar = jnp.asarray(idx.ankle_roll)
+    kn = jnp.asarray(idx.knee)
+    u = jnp.clip((k.t - (p.start_time - p.stand_shift_time)) / jnp.maximum(p.stand_shift_time, 1e-3), 0.0, 1.0)
+    w = u * u * (3.0 - 2.0 * u)
+    # toward the leading foot: the swing (trailing) side is side_sign, the leading foot the other way
+    shift = jnp.stack([-k.side_sign * p.stand_shift_side, p.stand_shift_ahead, 0.0]) * w
+    q = k.q_hold
+    tau_new = tau
+    for side in range(2):
+        roll0, pitch0, knee0 = q[hip[side, 1]], q[hip[side, 2]], q[kn[side]]
+        d0 = swing.leg_fk(roll0, pitch0, knee0, idx.thigh_length, idx.calf_length)
+        roll1, pitch1, knee1 = swing.leg_ik(d0 - shift, idx.thigh_length, idx.calf_length)
+        j = jnp.stack([hip[side, 0], hip[side, 1], hip[side, 2], kn[side], ap[side], ar[side]])
+        q_d = jnp.stack([q[hip[side, 0]], roll1, pitch1, knee1,
+                         q[ap[side]] + (pitch0 - knee0) - (pitch1 - knee1), q[ar[side]] + roll0 - roll1])
+        tau_new = tau_new.at[j].set(_pd(p.stand_hold_kp, p.stand_hold_kd, q_d, s.q[j], s.qd[j]))
+    on = k.standing & (p.stand_hold_kp > 0.0)
+    return jnp.where(on, tau_new, tau), k
+
+
+LIMB_LAWS = (torso_law, trailing_leg_law, swing_leg_law, pelvis_law, stance_leg_law, arm_law, stand_hold_law)
 
 
 def push_force(p, st: ControllerState):
@@ -275,7 +308,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         side_sign=jnp.where(other == 0, -1.0, 1.0),
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
         r_tor_d=euler_zmyx_matrix(0.0, 0.0, -p.torso_pitch), in_double=in_double,
-        v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3),
+        v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3), t=t, q_hold=st.q_hold,
     )
     tau = jnp.zeros(idx.nu)
     for law in LIMB_LAWS:

@@ -90,12 +90,18 @@ class ControllerConfig:
     stand_only: float = 0.0
     kp_stand: float = 600.0  # standing test: ankle-pitch torque per m of COM ahead of mid-feet, N m/m
     kd_stand: float = 200.0  # and per m/s of COM speed, N m s/m
+    # Standing by joint hold (ours; controller.stand_hold_law), off at stand_hold_kp = 0:
+    stand_hold_kp: float = 0.0  # standing: every leg joint held at the initial pose by a PD of this stiffness, N m/rad (0: the STAND laws above)
+    stand_hold_kd: float = 20.0  # and this damping, N m s/rad
+    stand_shift_side: float = 0.0  # standing hold: the pelvis moves this far toward the leading foot before the start, m
+    stand_shift_ahead: float = 0.0  # standing hold: and this far forward, m
+    stand_shift_time: float = 1.0  # standing hold: over this time, ending at start_time, s
 
     def validate(self) -> None:
         """Refuse gains that cannot make sense."""
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch", "start_push_tar", "stand_com_ahead"):  # may be < 0
+            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch", "start_push_tar", "stand_com_ahead", "stand_shift_ahead"):  # may be < 0
                 continue
             if v < 0:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")
@@ -107,6 +113,11 @@ class ControllerConfig:
             raise ValueError(f"stand_toe_pitch must be within [0, 0.8] rad, got {self.stand_toe_pitch}")
         if abs(self.start_push_tar) > 1.0:
             raise ValueError(f"start_push_tar must be within [-1, 1] rad, got {self.start_push_tar}")
+        if self.stand_shift_side > 0.1 or abs(self.stand_shift_ahead) > 0.15:
+            raise ValueError("stand_shift_side must be within [0, 0.1] m and stand_shift_ahead within "
+                             f"[-0.15, 0.15] m, got {self.stand_shift_side}, {self.stand_shift_ahead}")
+        if self.stand_shift_time <= 0.0:
+            raise ValueError(f"stand_shift_time must be > 0 s, got {self.stand_shift_time}")
         if self.f_liftoff >= self.f_contact:
             raise ValueError("f_liftoff must be below f_contact (hysteresis)")
 

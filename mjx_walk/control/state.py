@@ -42,10 +42,14 @@ class ControllerState:
     push_end: jax.Array  # bool, a push ended this tick
     push_time: jax.Array  # duration of the last finished push, s
     tar_push0: jax.Array  # TAR over the leading heel when the push began, rad
+    q_hold: jax.Array  # (nu,) standing pose held in STAND (stand_hold_kp > 0), joint angles, rad
 
 
-def initial_state(f_init, t0=0.0, stance=0, phase=SSP_HEEL) -> ControllerState:
-    """Start in ``phase`` (SSP_HEEL: single support, swing about to begin; STAND: standing) on ``stance`` (0 left)."""
+def initial_state(f_init, t0=0.0, stance=0, phase=SSP_HEEL, q_hold=None) -> ControllerState:
+    """Start in ``phase`` (SSP_HEEL: single support, swing about to begin; STAND: standing) on ``stance`` (0 left).
+
+    ``q_hold``: the standing pose (nu,) held in STAND by the joint-hold option (zeros(21) if None).
+    """
     z = jnp.zeros((), jnp.float32)
     return ControllerState(
         phase=jnp.asarray(phase, jnp.int32), stance=jnp.asarray(stance, jnp.int32),
@@ -55,4 +59,5 @@ def initial_state(f_init, t0=0.0, stance=0, phase=SSP_HEEL) -> ControllerState:
         swing_tar0=z, swing_p0=jnp.zeros(3, jnp.float32), new_step=jnp.asarray(False),
         push_cause=jnp.asarray(PUSH_RUNNING, jnp.int32), push_end=jnp.asarray(False), push_time=z,
         tar_push0=z,
+        q_hold=jnp.zeros(21, jnp.float32) if q_hold is None else jnp.asarray(q_hold, jnp.float32),
     )

@@ -101,6 +101,15 @@ def leg_ik(d_hip_ankle, l1, l2):
     return roll, pitch, knee
 
 
+def leg_fk(roll, pitch, knee, l1, l2):
+    """Hip -> ankle vector (pelvis frame, m) of hip roll, hip pitch, knee flexion (rad): the inverse of ``leg_ik``."""
+    dist = jnp.sqrt(l1**2 + l2**2 + 2 * l1 * l2 * jnp.cos(knee))
+    alpha = jnp.arccos(jnp.clip((l1**2 + dist**2 - l2**2) / (2 * l1 * dist), -1.0, 1.0))
+    elev = pitch - alpha
+    r = dist * jnp.cos(elev)
+    return jnp.stack([r * jnp.sin(roll), dist * jnp.sin(elev), -r * jnp.cos(roll)])
+
+
 def cop_roll_torque(roll, roll_rate, normal_force, half_width, k, kd):
     """Stance ankle-roll torque that moves the COP against the torso roll, saturated to the foot (N m)."""
     tau = k * roll + kd * roll_rate

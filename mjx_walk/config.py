@@ -52,6 +52,10 @@ class SimConfig(PhysicsParams):
     # "lapack" (jaxlib's kernel, which deadlocks XLA's CPU thread pool at 64+ walkers), "auto"
     # (LAPACK up to 16 walkers, where it is faster; a hang was seen at 32; the loop above): xla_cpu.py.
     cpu_cholesky: Literal["auto", "xla", "lapack"] = "auto"
+    # Physics backend: MJX's JAX implementation, or MuJoCo Warp behind MJX ("warp": needs
+    # warp-lang==1.18.0, `pip install 'mujoco-mjx[warp]'`; runs on NVIDIA GPUs, and slowly on a
+    # CPU; the feet are read through contact sensors; scenario variations are JAX-only).
+    impl: Literal["jax", "warp"] = "jax"
 
     def validate(self) -> None:
         """Refuse physics settings that cannot run."""
@@ -72,6 +76,8 @@ class SimConfig(PhysicsParams):
         if len(self.self_collision_solref) != 2 or self.self_collision_solref[0] <= 0:
             raise ValueError("self_collision_solref must be [timeconst > 0, dampratio]")
         _in("self_collision_margin", self.self_collision_margin, 0.0, 0.05, "m")
+        if self.impl == "warp" and self.variations:
+            raise ValueError("sim.variations (per-walker models) runs on sim.impl = 'jax' only")
 
     def ticks(self, duration: float) -> int:
         """Control ticks in ``duration`` seconds (at least one): the one rounding rule."""

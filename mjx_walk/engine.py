@@ -213,6 +213,21 @@ def staggered_stance(stance, toe_pitch, r, ankle_height, toe_to_ankle, iters: in
     return a_lead, trail(a_lead)
 
 
+# MuJoCo Warp's per-world buffers (sim.impl = "warp"): contacts (8 foot spheres, 4 leg-leg
+# pairs, with room) and constraint rows (pyramidal cone: 4 rows a contact, plus joint limits).
+WARP_NACONMAX = 32
+WARP_NJMAX = 160
+
+
+def require_warp() -> None:
+    """Refuse sim.impl = "warp" with the install line when MJX cannot import warp-lang."""
+    from mujoco.mjx import warp as mjxw
+
+    if not mjxw.WARP_INSTALLED:
+        raise RuntimeError("sim.impl = 'warp' needs MuJoCo Warp behind MJX: pip install "
+                           "'mujoco-mjx[warp]' (warp-lang==1.18.0); not installed here")
+
+
 class Engine:
     """The robot in MJX plus the controller, ready to roll out batches of walkers."""
 
@@ -230,12 +245,25 @@ class Engine:
             self._repl = NamedSharding(self.mesh, P())  # unbatched ones (trip counts, frames)
         runtime.engine_started()  # the caches of the CLI's set-up, before anything compiles
         xla_cpu.use_cpu_cholesky(cfg.sim.cpu_cholesky)  # before anything compiles (CPU only)
-        self.mj_model = robot.build_model(cfg.robot, cfg.sim.physics())
-        self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        # sim.impl: MJX's JAX backend, or MuJoCo Warp behind MJX (warp-lang, imported by MJX
+        # only here): its contacts have no fixed slots, so the feet are read through contact
+        # sensors, the only sensors computed (JAX: none, the sensor stage is off).
+        self.impl = cfg.sim.impl
+        if self.impl == "warp":
+            require_warp()
+        self.mj_model = robot.build_model(cfg.robot, cfg.sim.physics(), contact_sensors=self.impl == "warp")
+        if self.impl == "jax":
+            self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         # on this process's first device (MJX's default, jax.devices()[0], is process 0's
         # under jax.distributed)
-        self.mx = mjx.put_model(self.mj_model, device=jax.local_devices()[0], impl="jax")
-        self.idx: RobotIndex = build_index(self.mj_model)
+        self.mx = mjx.put_model(self.mj_model, device=jax.local_devices()[0], impl=self.impl)
+        if self.impl == "warp":  # 2 Newton iterations by design: no "iterations limit" print a step
+            from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
+
+            o = self.mx.opt._impl
+            self.mx = self.mx.replace(opt=self.mx.opt.replace(
+                _impl=o.replace(warn_overflow=o.warn_overflow & ~int(OverflowType.ITERATIONS))))
+        self.idx: RobotIndex = build_index(self.mj_model, self.impl)
         self.ctrl_dt = cfg.sim.control_dt
         self.substeps = cfg.sim.substeps
         self.segment_ticks = CHUNK_TICKS * max(1, int(round(SEGMENT_S / self.ctrl_dt / CHUNK_TICKS)))
@@ -331,7 +359,11 @@ class Engine:
         qvel = jnp.zeros(m.nv, jnp.float32).at[lay["qvel_y"]].set(v0)
         if not self.planar:
             qvel = qvel.at[0].set(jnp.where(stand, 0.0, -p.init_lateral_speed))
-        d = mjx.make_data(self.mx, impl="jax").replace(qpos=qpos, qvel=qvel)
+        if self.impl == "warp":  # MuJoCo Warp sizes its contact and constraint buffers per world
+            d = mjx.make_data(m, impl="warp", naconmax=WARP_NACONMAX, njmax=WARP_NJMAX)
+        else:
+            d = mjx.make_data(self.mx, impl="jax")
+        d = d.replace(qpos=qpos, qvel=qvel)
         d = mjx.forward(self.mx, d)
         cst = initial_state(p.ctrl.f_init, q_hold=q_hold)
         cst = cst.replace(phase=jnp.where(stand, STAND, cst.phase).astype(jnp.int32))
@@ -393,7 +425,13 @@ class Engine:
         good = (jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
                 & (jnp.max(jnp.abs(d.qvel)) < DIVERGE_QVEL))
         frozen = ws.acc.diverged | ~good
-        d = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), d, ws.data)
+        if self.impl == "warp":  # the integrated state only: a select over MuJoCo Warp's whole
+            # Data (its contact buffers included) leaks a tracer out of its custom_vmap; the rest
+            # of the Data is recomputed from this state by the next step
+            d = d.replace(**{f: jnp.where(frozen, getattr(ws.data, f), getattr(d, f))
+                             for f in ("qpos", "qvel", "act", "time")})
+        else:
+            d = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), d, ws.data)
         fallen = self.fallen(s)
         power = jnp.sum(jnp.maximum(ctrl * s.qd, 0.0))
         lead = cst.stance
@@ -447,7 +485,7 @@ class Engine:
         n = int(jax.tree.leaves(params)[0].shape[0])
         ckey = ("init", n)
         if ckey not in self._compiled:
-            self._compiled[ckey], self.exec_cache["init"] = aot.compile_cached(
+            self._compiled[ckey], self.exec_cache["init"] = self._compile_cached(
                 self._segment_cache["init"], (params,), self._static_key("init", n, 0))
         return self._compiled[ckey](params)
 
@@ -509,6 +547,12 @@ class Engine:
         self._segment_cache[key] = fn
         return fn
 
+    def _compile_cached(self, fn, args, static) -> tuple[Callable, str]:
+        """``aot.compile_cached``; Warp programs (FFI calls into warp-lang) are compiled, not stored."""
+        if self.impl == "warp":
+            return fn.lower(*args).compile(), "off"
+        return aot.compile_cached(fn, args, static)
+
     def _static_key(self, program: str, walkers: int, record: int) -> dict:
         """What a stored program depends on besides code, versions and device (mjx_walk.aot)."""
         key = {"model": self._static[0], "robot": self._static[1], "sim": self._static[2],
@@ -523,8 +567,9 @@ class Engine:
         ckey = (self.segment_ticks, record, n)
         todo = ckey not in self._compiled
         if todo and stage is not None:
-            why = aot.miss_reason(self._static_key("segment", n, record))
+            why = "sim.impl = warp" if self.impl == "warp" else aot.miss_reason(self._static_key("segment", n, record))
             label = ("loading the compiled rollout from the cache" if why is None else
+                     "compiling the rollout (Warp programs are not stored)" if self.impl == "warp" else
                      f"compiling the rollout ({why}; cached for next time)")
             ctx = stage(label)
         else:
@@ -534,7 +579,7 @@ class Engine:
             if todo:
                 fn = self.segment_fn(self.segment_ticks, record)
                 args = (params, ws, *self.replicate((jnp.int32(0), jnp.int32(0), jnp.int32(1))))
-                self._compiled[ckey], self.exec_cache["segment"] = aot.compile_cached(
+                self._compiled[ckey], self.exec_cache["segment"] = self._compile_cached(
                     fn, args, self._static_key("segment", n, record))
                 self.compile_count += 1
                 self.loaded_count += self.exec_cache["segment"] == "hit"

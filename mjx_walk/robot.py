@@ -30,6 +30,12 @@ WAIST_JOINTS = ("waist_yaw", "waist_roll", "waist_pitch")
 LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 ARM_JOINTS = ("shoulder_yaw", "shoulder_roll", "shoulder_pitch")
 
+# MuJoCo contact sensor data fields (bit of each in the sensor's dataspec, mjtConDataField) and
+# the ones each foot-sphere sensor records, in this order: found (1), force (3, contact frame:
+# normal, tangent, the third axis), pos (3), normal (3), tangent (3).
+CONTACT_DATA_BITS = {"found": 0, "force": 1, "torque": 2, "dist": 3, "pos": 4, "normal": 5, "tangent": 6}
+CONTACT_SENSOR_DATA = ("found", "force", "pos", "normal", "tangent")
+
 # Leg-leg contact pairs (geom names) when PhysicsParams.self_collision is on.
 SELF_COLLISION_PAIRS = (("left_calf", "right_calf"), ("left_foot_col", "right_foot_col"),
                         ("left_foot_col", "right_calf"), ("right_foot_col", "left_calf"))
@@ -157,8 +163,13 @@ class PhysicsParams:
 _HEAD_MASS_FRACTION = 2.0 / 15.0
 
 
-def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsParams()) -> mujoco.MjSpec:
-    """Build the humanoid as an ``MjSpec`` (not yet compiled)."""
+def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsParams(),
+               contact_sensors: bool = False) -> mujoco.MjSpec:
+    """Build the humanoid as an ``MjSpec`` (not yet compiled).
+
+    ``contact_sensors``: one MuJoCo contact sensor per foot sphere against the floor
+    (``CONTACT_SENSOR_DATA``), the foot-force path of MJX's Warp backend (``sensors.py``).
+    """
     p.validate()
     spec = mujoco.MjSpec()
     spec.modelname = "mjx_walk_humanoid"
@@ -304,6 +315,17 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
     wb.add_camera(name="side", pos=[3.5, 0.0, 0.8], quat=quat.tolist(),
                   mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM)
     spec.add_key(name="stand", qpos=standing_qpos(p, phys.planar).tolist())
+    if contact_sensors:
+        for side in SIDES:
+            for line in ("heel", "toe"):
+                for k in ("in", "out"):
+                    g = f"{side}_{line}_{k}"
+                    sen = spec.add_sensor(name=f"contact_{g}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                                          objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=g,
+                                          reftype=mujoco.mjtObj.mjOBJ_GEOM, refname="floor")
+                    sen.intprm[0] = sum(1 << CONTACT_DATA_BITS[n] for n in CONTACT_SENSOR_DATA)
+                    sen.intprm[1] = 0  # reduce: none
+                    sen.intprm[2] = 1  # one contact (a sphere on a plane has at most one)
     return spec
 
 
@@ -328,9 +350,10 @@ def standing_qpos(p: RobotParams = RobotParams(), planar: bool = False) -> np.nd
     return q
 
 
-def build_model(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsParams()) -> mujoco.MjModel:
-    """Compile the humanoid to an ``MjModel``."""
-    return build_spec(p, phys).compile()
+def build_model(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsParams(),
+                contact_sensors: bool = False) -> mujoco.MjModel:
+    """Compile the humanoid to an ``MjModel`` (``contact_sensors``: see ``build_spec``)."""
+    return build_spec(p, phys, contact_sensors).compile()
 
 
 def to_xml(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsParams()) -> str:

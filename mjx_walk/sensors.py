@@ -43,6 +43,7 @@ class RobotIndex:
     contact_side: np.ndarray  # (nfloor,) 0 left, 1 right
     contact_is_toe: np.ndarray  # (nfloor,) bool
     leg_slots: np.ndarray  # (nleg,) contact slots of the leg-leg pairs (empty without self-collision)
+    contact_sensor_adr: np.ndarray  # (nfloor,) sensordata address of each foot sphere's contact sensor (Warp backend; empty on JAX)
     ncon: int  # floor slots
     foot_half_width: float  # half the sole width (lateral COP range), m
     contact_half_span: float  # half the lateral distance between a heel (toe) line's contact points, m
@@ -98,18 +99,36 @@ def contact_slot_geoms(m: mujoco.MjModel) -> np.ndarray:
         return contact_slot_geoms_traced(m)
 
 
-def build_index(m: mujoco.MjModel) -> RobotIndex:
-    """Resolve every static index the engine and controller use."""
+def build_index(m: mujoco.MjModel, impl: str = "jax") -> RobotIndex:
+    """Resolve every static index the engine and controller use.
+
+    ``impl`` "jax": foot forces from MJX's static contact slots; "warp": from the foot spheres'
+    contact sensors (``robot.build_model(contact_sensors=True)``), since MuJoCo Warp lays its
+    contacts out per step, not in fixed slots.
+    """
     names = joint_names()
     slot = {n: i for i, n in enumerate(names)}
     jid = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names])
     body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)
     site = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)
-    pairs = contact_slot_geoms(m)
-    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    floor_slots = np.flatnonzero(pairs[:, 0] == floor)
-    leg_slots = np.flatnonzero(pairs[:, 0] != floor)
-    gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in pairs[floor_slots, 1]]
+    if impl == "warp":
+        sens = [i for i in range(m.nsensor) if m.sensor_type[i] == mujoco.mjtSensor.mjSENS_CONTACT
+                and (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i) or "").startswith("contact_")]
+        if not sens:
+            raise ValueError("impl 'warp' reads the feet through contact sensors: build the model "
+                             "with robot.build_model(..., contact_sensors=True)")
+        gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i)[len("contact_"):] for i in sens]
+        sensor_adr = m.sensor_adr[sens].astype(np.int64)
+        floor_slots = leg_slots = np.zeros(0, np.int64)
+    elif impl == "jax":
+        pairs = contact_slot_geoms(m)
+        floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        floor_slots = np.flatnonzero(pairs[:, 0] == floor)
+        leg_slots = np.flatnonzero(pairs[:, 0] != floor)
+        gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in pairs[floor_slots, 1]]
+        sensor_adr = np.zeros(0, np.int64)
+    else:
+        raise ValueError(f"impl must be 'jax' or 'warp', got {impl!r}")
     side = np.array([0 if g.startswith("left") else 1 for g in gnames])
     is_toe = np.array(["_toe_" in g for g in gnames])
     sphere = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "left_heel_in")
@@ -127,7 +146,7 @@ def build_index(m: mujoco.MjModel) -> RobotIndex:
         toe_site=np.array([site(f"{s}_toe") for s in SIDES]),
         sole_site=np.array([site(f"{s}_sole") for s in SIDES]),
         floor_slots=floor_slots, contact_side=side, contact_is_toe=is_toe, leg_slots=leg_slots,
-        ncon=len(side), foot_half_width=half_width, contact_half_span=half_span,
+        contact_sensor_adr=sensor_adr, ncon=len(side), foot_half_width=half_width, contact_half_span=half_span,
         friction=float(m.geom_friction[sphere][0]), nu=int(m.nu),
         total_mass=float(m.body_mass.sum()),
         upper_mass=float(m.body_mass[body("torso")] + arm_mass),
@@ -176,8 +195,25 @@ class Sensors:
     leg_gap: jax.Array  # smallest distance between the legs' collision geoms, m (< 0: overlap; 1 without pairs)
 
 
+def contact_sensor_forces_world(d: mjx.Data, adr) -> tuple[jax.Array, jax.Array]:
+    """Force (on the foot, world, N) and position of each foot sphere, from its contact sensor.
+
+    A sensor's record (``robot.CONTACT_SENSOR_DATA``): found, the force in the contact frame
+    (normal, tangent, normal x tangent), the position, the normal and the tangent. The sensor's
+    geom1 is the sphere, so its frame's normal points from the sphere into the floor and its force
+    is the sphere's push on the floor: the floor's push on the foot is the negative
+    (tests/test_sensors.py checks it against MuJoCo's ``mj_contactForce``).
+    """
+    rec = d.sensordata[jnp.asarray(adr)[:, None] + jnp.arange(13)]  # (n, 13)
+    found = rec[:, 0:1] > 0.0
+    normal, tangent = rec[:, 7:10], rec[:, 10:13]
+    frame = jnp.stack([normal, tangent, jnp.cross(normal, tangent)], axis=1)  # (n, 3, 3) rows
+    f = -jnp.einsum("ni,nij->nj", rec[:, 1:4], frame)
+    return jnp.where(found, f, 0.0), jnp.where(found, rec[:, 4:7], 0.0)
+
+
 def contact_forces_world(m: mjx.Model, d: mjx.Data, slots) -> tuple[jax.Array, jax.Array]:
-    """Force (on the foot, world, N) and position of the given contact slots."""
+    """Force (on the foot, world, N) and position of the given contact slots (JAX backend)."""
     from mujoco.mjx._src import support
 
     f = jnp.stack([support.contact_force(m, d, int(i), to_world_frame=True)[:3] for i in slots])
@@ -197,7 +233,10 @@ def read_sensors(idx: RobotIndex, m: mjx.Model, d: mjx.Data) -> Sensors:
         return cv[3:] - jnp.cross(p - root_com, cv[:3])
 
     torso_com = d.xipos[idx.torso]
-    f, pos = contact_forces_world(m, d, idx.floor_slots)
+    if len(idx.contact_sensor_adr):  # Warp backend: the contact sensors
+        f, pos = contact_sensor_forces_world(d, idx.contact_sensor_adr)
+    else:
+        f, pos = contact_forces_world(m, d, idx.floor_slots)
     fz = jnp.maximum(f[:, 2], 0.0)
     side = jnp.asarray(idx.contact_side)
     toe = jnp.asarray(idx.contact_is_toe)

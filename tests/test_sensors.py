@@ -92,3 +92,48 @@ def test_contact_slot_layout_without_tracing_matches_mjx(planar):
     # heel and toe spheres on the floor (two a line, two feet) and the four leg-leg pairs
     assert static.shape == (8 + len(robot.SELF_COLLISION_PAIRS), 2)
     np.testing.assert_array_equal(static, contact_slot_geoms_traced(m))
+
+
+def test_contact_sensor_forces_equal_mujoco_contact_forces():
+    """The Warp backend's foot reading (contact sensors, ``contact_sensor_forces_world``) against
+    MuJoCo C's own ``mj_contactForce`` of each foot sphere's contact, rotated to the world, and
+    the same index on both paths (sides and heel/toe lines)."""
+    import types
+
+    from mjx_walk.sensors import contact_sensor_forces_world
+
+    m = robot.build_model(contact_sensors=True)
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.standing_qpos()
+    d.qpos[2] += 0.002
+    d.qvel[1] = 0.3  # sliding forward: friction forces in the tangent plane too
+    for _ in range(60):
+        mujoco.mj_step(m, d)
+    mujoco.mj_forward(m, d)
+    idx = build_index(m, "warp")
+    f, pos = contact_sensor_forces_world(types.SimpleNamespace(sensordata=jax.numpy.asarray(d.sensordata)),
+                                         idx.contact_sensor_adr)
+    f, pos = np.asarray(f), np.asarray(pos)
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i)[len("contact_"):]
+             for i in range(m.nsensor)]
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    seen = 0
+    for k, g in enumerate(names):
+        gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+        hit = [i for i in range(d.ncon) if {d.contact[i].geom1, d.contact[i].geom2} == {gid, floor}]
+        if not hit:
+            np.testing.assert_array_equal(f[k], 0.0)
+            continue
+        i = hit[0]
+        c6 = np.zeros(6)
+        mujoco.mj_contactForce(m, d, i, c6)
+        frame = d.contact[i].frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
+        on_geom2 = frame.T @ c6[:3]
+        want = on_geom2 if d.contact[i].geom2 == gid else -on_geom2
+        np.testing.assert_allclose(f[k], want, rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(pos[k], d.contact[i].pos, atol=1e-6)
+        seen += 1
+    assert seen >= 4 and f[:, 2].sum() == pytest.approx(-m.body_mass.sum() * m.opt.gravity[2], rel=0.2)
+    assert np.abs(f[:, 1]).max() > 0.1  # friction read, not only normals
+    jax_idx = build_index(robot.build_model())
+    assert sorted(zip(idx.contact_side, idx.contact_is_toe)) == sorted(zip(jax_idx.contact_side, jax_idx.contact_is_toe))

@@ -192,7 +192,7 @@ class Sensors:
     cop: jax.Array  # (2, 3) centre of pressure of each foot, m
     joint_axis: jax.Array  # (21, 3) joint axes, world
     joint_anchor: jax.Array  # (21, 3) joint anchors, world, m
-    leg_gap: jax.Array  # smallest distance between the legs' collision geoms, m (< 0: overlap; 1 without pairs)
+    leg_gap: jax.Array  # smallest distance between the legs' collision geoms, m (< 0: overlap; 1 without pairs; NaN on Warp: not read)
 
 
 def contact_sensor_forces_world(d: mjx.Data, adr) -> tuple[jax.Array, jax.Array]:
@@ -264,5 +264,6 @@ def read_sensors(idx: RobotIndex, m: mjx.Model, d: mjx.Data) -> Sensors:
         heel_force=heel_force, toe_force=toe_force, foot_force=foot_force, cop=cop,
         joint_axis=d.xaxis[idx.joint_id], joint_anchor=d.xanchor[idx.joint_id],
         leg_gap=(jnp.min(d._impl.contact.dist[jnp.asarray(idx.leg_slots)]) if len(idx.leg_slots)
+                 else jnp.full((), jnp.nan) if len(idx.contact_sensor_adr)  # Warp: not read
                  else jnp.ones(())),
     )

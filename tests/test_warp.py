@@ -45,3 +45,4 @@ def test_warp_walk_matches_jax_for_a_short_time():
     assert np.abs(qw[:, :3] - qj[:, :3]).max() < 5e-3  # the base, m (1.3 mm seen)
     assert np.abs(qw[:, 7:] - qj[:, 7:]).max() < 0.05  # the joints, rad (0.016 seen, the swing leg)
     assert all(not r["fell"] for r in rw.rows)
+    assert all(np.isnan(r["leg_gap_min"]) for r in rw.rows)  # not read on Warp, not a made-up 1 m

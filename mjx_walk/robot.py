@@ -34,7 +34,18 @@ ARM_JOINTS = ("shoulder_yaw", "shoulder_roll", "shoulder_pitch")
 # the ones each foot-sphere sensor records, in this order: found (1), force (3, contact frame:
 # normal, tangent, the third axis), pos (3), normal (3), tangent (3).
 CONTACT_DATA_BITS = {"found": 0, "force": 1, "torque": 2, "dist": 3, "pos": 4, "normal": 5, "tangent": 6}
+CONTACT_DATA_SIZE = {"found": 1, "force": 3, "torque": 3, "dist": 1, "pos": 3, "normal": 3, "tangent": 3}
 CONTACT_SENSOR_DATA = ("found", "force", "pos", "normal", "tangent")
+CONTACT_SENSOR_PREFIX = "contact_"  # sensor name = prefix + foot-sphere geom name
+
+
+def contact_record_slices() -> dict[str, slice]:
+    """Where each field of ``CONTACT_SENSOR_DATA`` sits in one foot-sphere sensor's record."""
+    out, at = {}, 0
+    for name in CONTACT_SENSOR_DATA:
+        out[name] = slice(at, at + CONTACT_DATA_SIZE[name])
+        at += CONTACT_DATA_SIZE[name]
+    return out
 
 # Leg-leg contact pairs (geom names) when PhysicsParams.self_collision is on.
 SELF_COLLISION_PAIRS = (("left_calf", "right_calf"), ("left_foot_col", "right_foot_col"),
@@ -320,7 +331,7 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
             for line in ("heel", "toe"):
                 for k in ("in", "out"):
                     g = f"{side}_{line}_{k}"
-                    sen = spec.add_sensor(name=f"contact_{g}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                    sen = spec.add_sensor(name=CONTACT_SENSOR_PREFIX + g, type=mujoco.mjtSensor.mjSENS_CONTACT,
                                           objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=g,
                                           reftype=mujoco.mjtObj.mjOBJ_GEOM, refname="floor")
                     sen.intprm[0] = sum(1 << CONTACT_DATA_BITS[n] for n in CONTACT_SENSOR_DATA)

@@ -22,7 +22,7 @@ with quiet_stdout():  # "Failed to import warp" (MJX's JAX implementation is use
     from mujoco import mjx
 from mjx_walk.tree import pytree
 
-from mjx_walk.robot import SIDES, joint_names
+from mjx_walk.robot import CONTACT_SENSOR_PREFIX, SIDES, contact_record_slices, joint_names
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,11 +113,11 @@ def build_index(m: mujoco.MjModel, impl: str = "jax") -> RobotIndex:
     site = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)
     if impl == "warp":
         sens = [i for i in range(m.nsensor) if m.sensor_type[i] == mujoco.mjtSensor.mjSENS_CONTACT
-                and (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i) or "").startswith("contact_")]
+                and (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i) or "").startswith(CONTACT_SENSOR_PREFIX)]
         if not sens:
             raise ValueError("impl 'warp' reads the feet through contact sensors: build the model "
                              "with robot.build_model(..., contact_sensors=True)")
-        gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i)[len("contact_"):] for i in sens]
+        gnames = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i)[len(CONTACT_SENSOR_PREFIX):] for i in sens]
         sensor_adr = m.sensor_adr[sens].astype(np.int64)
         floor_slots = leg_slots = np.zeros(0, np.int64)
     elif impl == "jax":
@@ -204,12 +204,14 @@ def contact_sensor_forces_world(d: mjx.Data, adr) -> tuple[jax.Array, jax.Array]
     is the sphere's push on the floor: the floor's push on the foot is the negative
     (tests/test_sensors.py checks it against MuJoCo's ``mj_contactForce``).
     """
-    rec = d.sensordata[jnp.asarray(adr)[:, None] + jnp.arange(13)]  # (n, 13)
-    found = rec[:, 0:1] > 0.0
-    normal, tangent = rec[:, 7:10], rec[:, 10:13]
+    at = contact_record_slices()
+    size = max(sl.stop for sl in at.values())
+    rec = d.sensordata[jnp.asarray(adr)[:, None] + jnp.arange(size)]  # (n, record)
+    found = rec[:, at["found"]] > 0.0
+    normal, tangent = rec[:, at["normal"]], rec[:, at["tangent"]]
     frame = jnp.stack([normal, tangent, jnp.cross(normal, tangent)], axis=1)  # (n, 3, 3) rows
-    f = -jnp.einsum("ni,nij->nj", rec[:, 1:4], frame)
-    return jnp.where(found, f, 0.0), jnp.where(found, rec[:, 4:7], 0.0)
+    f = -jnp.einsum("ni,nij->nj", rec[:, at["force"]], frame)
+    return jnp.where(found, f, 0.0), jnp.where(found, rec[:, at["pos"]], 0.0)
 
 
 def contact_forces_world(m: mjx.Model, d: mjx.Data, slots) -> tuple[jax.Array, jax.Array]:

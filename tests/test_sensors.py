@@ -111,10 +111,11 @@ def test_contact_sensor_forces_equal_mujoco_contact_forces():
         mujoco.mj_step(m, d)
     mujoco.mj_forward(m, d)
     idx = build_index(m, "warp")
+    assert set(m.sensor_dim) == {max(sl.stop for sl in robot.contact_record_slices().values())}
     f, pos = contact_sensor_forces_world(types.SimpleNamespace(sensordata=jax.numpy.asarray(d.sensordata)),
                                          idx.contact_sensor_adr)
     f, pos = np.asarray(f), np.asarray(pos)
-    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i)[len("contact_"):]
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i)[len(robot.CONTACT_SENSOR_PREFIX):]
              for i in range(m.nsensor)]
     floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     seen = 0

@@ -61,18 +61,34 @@ def _median_rate(fn, arg, steps_per_call: int, walkers: int, repeats: int):
     return walkers * steps_per_call / med, times
 
 
+# MuJoCo Warp's buffers for the stock humanoid (sim.impl = "warp"): it falls and lies on the
+# floor under the trivial law, touching it with many capsules
+STOCK_WARP_CONTACTS = 48
+STOCK_WARP_NJMAX = 256
+
+
 def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1, precision: str = "highest",
-                    cpu_cholesky: str = "auto"):
-    """jit(scan(vmap(mjx.step))) with a joint PD law to a fixed posture (the trivial law)."""
+                    cpu_cholesky: str = "auto", impl: str = "jax", warp_contacts: int | None = None,
+                    warp_njmax: int | None = None):
+    """jit(scan(vmap(mjx.step))) with a joint PD law to a fixed posture (the trivial law).
+
+    ``impl="warp"``: MuJoCo Warp behind MJX, with ``warp_contacts`` contacts a world (its one
+    contact buffer is sized for the batch) and ``warp_njmax`` constraint rows a world
+    (default: the engine's, for the walker's model)."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
 
     from mjx_walk import xla_cpu
 
-    xla_cpu.use_cpu_cholesky(cpu_cholesky)  # as the engine does (sim.cpu_cholesky; CPU only)
+    from mjx_walk import engine as engine_mod
 
-    mx = mjx.put_model(mj_model, impl="jax")
+    xla_cpu.use_cpu_cholesky(cpu_cholesky)  # as the engine does (sim.cpu_cholesky; CPU only)
+    if impl == "warp":
+        engine_mod.require_warp()
+        warp_contacts = warp_contacts or engine_mod.WARP_CONTACTS_PER_WALKER
+        warp_njmax = warp_njmax or engine_mod.WARP_NJMAX
+    mx = engine_mod.put_model(mj_model, impl)
     nu = mj_model.nu
     qadr = np.array([mj_model.jnt_qposadr[mj_model.actuator_trnid[i, 0]] for i in range(nu)])
     dadr = np.array([mj_model.jnt_dofadr[mj_model.actuator_trnid[i, 0]] for i in range(nu)])
@@ -88,6 +104,11 @@ def physics_only_fn(mj_model, steps: int, standing_q=None, unroll: int = 1, prec
             return jax.lax.scan(lambda d, _: (jax.vmap(step)(d), None), d, None, length=steps, unroll=unroll)[0]
 
     def init(n):
+        if impl == "warp":  # as MJX's Warp speed test: make_data vmapped (contact buffer unbatched)
+            def one(_):
+                d0 = mjx.make_data(mj_model, impl="warp", naconmax=warp_contacts * n, njmax=warp_njmax)
+                return d0 if standing_q is None else d0.replace(qpos=jnp.asarray(standing_q, jnp.float32))
+            return jax.jit(jax.vmap(one))(jnp.arange(n))
         d0 = mjx.make_data(mx, impl="jax")
         if standing_q is not None:
             d0 = d0.replace(qpos=jnp.asarray(standing_q, jnp.float32))
@@ -130,11 +151,13 @@ def _aot(fn, *args, note=None, label=""):
 
 
 def bench_physics(mj_model, walkers: int, steps: int, repeats: int, standing_q=None,
-                  unroll: int = 1, note=None, precision: str = "highest", cpu_cholesky: str = "auto") -> dict:
+                  unroll: int = 1, note=None, precision: str = "highest", cpu_cholesky: str = "auto",
+                  impl: str = "jax", warp_contacts: int | None = None, warp_njmax: int | None = None) -> dict:
     """Physics-only rate for one model at one batch size."""
     import jax
 
-    fn, init = physics_only_fn(mj_model, steps, standing_q, unroll, precision, cpu_cholesky)
+    fn, init = physics_only_fn(mj_model, steps, standing_q, unroll, precision, cpu_cholesky, impl,
+                               warp_contacts, warp_njmax)
     d = init(walkers)
     t0 = time.perf_counter()
     fn_c, info = _aot(fn, d, note=note, label=f"physics {walkers}")
@@ -254,6 +277,7 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
     from mjx_walk import robot
 
     rows = []
+    impl = cfg.sim.impl  # physics alone and the stock model on the walker's backend
     model = robot.build_model(cfg.robot, cfg.sim.physics())
     q_stand = robot.standing_qpos(cfg.robot)
     stock_m = stock_humanoid_model() if stock else None
@@ -263,12 +287,12 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
         print(f"[bench {time.perf_counter() - t_start:7.1f} s] {msg}", file=sys.stderr, flush=True)
 
     for n in walkers_list:
-        row = {"walkers": n, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
+        row = {"walkers": n, "impl": impl, "steps": steps, "repeats": repeats, "dt_ms": cfg.sim.timestep * 1e3,
                "iterations": cfg.sim.iterations, "ls_iterations": cfg.sim.ls_iterations,
                "matmul_precision": cfg.sim.matmul_precision, "devices": devices or 1}
         prec = cfg.sim.matmul_precision
         ph = bench_physics(model, n, steps * cfg.sim.substeps, repeats, q_stand, cfg.sim.scan_unroll, note,
-                           prec, cfg.sim.cpu_cholesky)
+                           prec, cfg.sim.cpu_cholesky, impl)
         row.update(physics_rate=ph["rate"], physics_compile_s=ph["compile_s"],
                    physics_xla_compile_s=ph["xla_compile_s"],
                    physics_program_bytes_per_walker=(ph["program_bytes"] / n) if ph["program_bytes"] else None)
@@ -284,11 +308,13 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
             note(f"{n} walkers: walker {wk['rate'] / 1e6:.3f} M steps/s (compile {wk['compile_s']:.1f} s)")
         if stock_m is not None:
             st = bench_physics(stock_m, n, steps, repeats, stock_m.qpos0.copy(), note=note, precision=prec,
-                               cpu_cholesky=cfg.sim.cpu_cholesky)
+                               cpu_cholesky=cfg.sim.cpu_cholesky, impl=impl, warp_contacts=STOCK_WARP_CONTACTS,
+                               warp_njmax=STOCK_WARP_NJMAX)
             row.update(stock_physics_rate=st["rate"])
             note(f"{n} walkers: stock humanoid {st['rate'] / 1e6:.3f} M steps/s")
         if cpu_peer:
-            cp = bench_cpu_peer(model, min(n, 4096), max(steps // 4, 10), max(1, repeats // 2), q_stand)
+            # as many steps a timed call as the GPU rows (a rate: batches past 4096 add no threads)
+            cp = bench_cpu_peer(model, min(n, 4096), steps * cfg.sim.substeps, repeats, q_stand)
             row.update(cpu_peer_rate=cp["rate"], cpu_threads=cp["nthread"])
             if "walker_rate" in row:
                 row["ratio_walker_cpu"] = row["walker_rate"] / cp["rate"]
@@ -322,7 +348,7 @@ def run_bench(cfg, config_path, sets, walkers_list, steps: int, repeats: int, ph
 
 def format_rows(rows: list[dict]) -> str:
     """Plain table of the measurements (M steps/s)."""
-    cols = [("walkers", "walkers", "{:d}"), ("physics_rate", "physics M/s", "{:.3f}"),
+    cols = [("walkers", "walkers", "{:d}"), ("impl", "impl", "{}"), ("physics_rate", "physics M/s", "{:.3f}"),
             ("walker_rate", "walker M/s", "{:.3f}"), ("ratio_walker_physics", "walker/phys", "{:.2f}"),
             ("stock_physics_rate", "stock M/s", "{:.3f}"), ("cpu_peer_rate", "cpu M/s", "{:.3f}"),
             ("ratio_walker_cpu", "walker/cpu", "{:.1f}"), ("walker_compile_s", "jit s", "{:.1f}"),
@@ -344,7 +370,8 @@ def markdown_rows(rows: list[dict], cmd: str) -> str:
             return "-" if x is None else f.format(x / scale)
         lines.append(
             f"| {time.strftime('%Y-%m-%d')} | {dev} | mujoco {v['mujoco']}, mjx {v['mujoco-mjx']}, jax {v['jax']} "
-            f"| {r['walkers']} | {r['dt_ms']:g} ms, newton {r['iterations']}/{r['ls_iterations']} "
+            f"| {r['walkers']} | {r['dt_ms']:g} ms, newton {r['iterations']}/{r['ls_iterations']}"
+            f"{', Warp' if r.get('impl') == 'warp' else ''} "
             f"| {g('physics_rate', 1e6)} | {g('walker_rate', 1e6)} | {g('ratio_walker_physics', f='{:.2f}')} "
             f"| {g('stock_physics_rate', 1e6)} | {g('cpu_peer_rate', 1e6)} | {g('walker_compile_s', f='{:.1f}')} "
             f"| {g('warm_first_step_s', f='{:.1f}')} | {g('program_bytes_per_walker', f='{:.0f}')} | `{cmd}` |")

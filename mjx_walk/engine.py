@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import math
 import time
@@ -213,9 +214,10 @@ def staggered_stance(stance, toe_pitch, r, ankle_height, toe_to_ankle, iters: in
     return a_lead, trail(a_lead)
 
 
-# MuJoCo Warp's per-world buffers (sim.impl = "warp"): contacts (8 foot spheres, 4 leg-leg
-# pairs, with room) and constraint rows (pyramidal cone: 4 rows a contact, plus joint limits).
-WARP_NACONMAX = 32
+# MuJoCo Warp's buffers (sim.impl = "warp"): contacts, one buffer shared by the whole batch
+# (naconmax counts all worlds: 8 foot spheres and 4 leg-leg pairs a walker, with room), and
+# constraint rows per world (pyramidal cone: 4 rows a contact, plus joint limits).
+WARP_CONTACTS_PER_WALKER = 24
 WARP_NJMAX = 160
 
 
@@ -228,11 +230,25 @@ def require_warp() -> None:
                            "'mujoco-mjx[warp]' (warp-lang==1.18.0); not installed here")
 
 
+def put_model(mj_model: mujoco.MjModel, impl: str, device=None) -> mjx.Model:
+    """``mjx.put_model`` on backend ``impl``; on Warp without its "iterations limit" print, which a
+    fixed small Newton iteration count (by design, sim.iterations) would trigger every step."""
+    mx = mjx.put_model(mj_model, device=device, impl=impl)
+    if impl == "warp":
+        from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
+
+        o = mx.opt._impl
+        mx = mx.replace(opt=mx.opt.replace(_impl=o.replace(warn_overflow=o.warn_overflow & ~int(OverflowType.ITERATIONS))))
+    return mx
+
+
 class Engine:
     """The robot in MJX plus the controller, ready to roll out batches of walkers."""
 
     def __init__(self, cfg: Config, devices: int | str | None = None):
         self.cfg = cfg
+        if cfg.sim.impl == "warp" and devices not in (None, 1, "1"):  # Warp's one contact buffer
+            raise UserError("sim.impl = 'warp' runs on one device: leave --devices at 1")  # spans the batch
         # Walker axis sharded over the first N local devices (devices > 1); 1 is the
         # single-device path, unchanged (same programs, same cache keys).
         self.devices = resolve_devices(devices)
@@ -256,13 +272,7 @@ class Engine:
             self.mj_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         # on this process's first device (MJX's default, jax.devices()[0], is process 0's
         # under jax.distributed)
-        self.mx = mjx.put_model(self.mj_model, device=jax.local_devices()[0], impl=self.impl)
-        if self.impl == "warp":  # 2 Newton iterations by design: no "iterations limit" print a step
-            from mujoco.mjx.third_party.mujoco_warp._src.types import OverflowType
-
-            o = self.mx.opt._impl
-            self.mx = self.mx.replace(opt=self.mx.opt.replace(
-                _impl=o.replace(warn_overflow=o.warn_overflow & ~int(OverflowType.ITERATIONS))))
+        self.mx = put_model(self.mj_model, self.impl, device=jax.local_devices()[0])
         self.idx: RobotIndex = build_index(self.mj_model, self.impl)
         self.ctrl_dt = cfg.sim.control_dt
         self.substeps = cfg.sim.substeps
@@ -325,7 +335,8 @@ class Engine:
         return jax.tree.map(jnp.asarray, batch.replace(seed=seeds))
 
     # ----------------------------------------------------------------- one walker
-    def _init_one(self, p: WalkerParams) -> WalkerState:
+    def _init_one(self, p: WalkerParams, batch: int = 1) -> WalkerState:
+        """One walker's initial state; ``batch``: the walkers initialised together (Warp's contact buffer)."""
         m = self.mj_model
         idx = self.idx
         lay = robot.root_layout(self.planar)
@@ -359,8 +370,8 @@ class Engine:
         qvel = jnp.zeros(m.nv, jnp.float32).at[lay["qvel_y"]].set(v0)
         if not self.planar:
             qvel = qvel.at[0].set(jnp.where(stand, 0.0, -p.init_lateral_speed))
-        if self.impl == "warp":  # MuJoCo Warp sizes its contact and constraint buffers per world
-            d = mjx.make_data(m, impl="warp", naconmax=WARP_NACONMAX, njmax=WARP_NJMAX)
+        if self.impl == "warp":  # contacts: one buffer for the batch; constraint rows: per world
+            d = mjx.make_data(m, impl="warp", naconmax=WARP_CONTACTS_PER_WALKER * batch, njmax=WARP_NJMAX)
         else:
             d = mjx.make_data(self.mx, impl="jax")
         d = d.replace(qpos=qpos, qvel=qvel)
@@ -477,8 +488,9 @@ class Engine:
             prec = self.cfg.sim.matmul_precision
 
             def init_b(params):
+                n = jax.tree.leaves(params)[0].shape[0]  # static: Warp's contact buffer spans the batch
                 with jax.default_matmul_precision(prec):  # sim.matmul_precision: see SimConfig
-                    return jax.vmap(self._init_one)(params)
+                    return jax.vmap(functools.partial(self._init_one, batch=n))(params)
 
             self._segment_cache["init"] = (jax.jit(init_b) if self.mesh is None else
                                            jax.jit(init_b, in_shardings=(self._shard,), out_shardings=self._shard))
@@ -642,7 +654,13 @@ class Engine:
 
     def _result(self, params, ws, out_frames, record, n_walkers, t0, compile_s, ticks) -> RunResult:
         wall = time.perf_counter() - t0
-        ws = jax.tree.map(lambda x: x[:n_walkers], ws)
+        if self.impl == "warp":  # MuJoCo Warp's private buffers (the batch's one contact buffer
+            # among them) have no walker axis: kept whole, the rest cut to the walkers asked for
+            impl_ = ws.data._impl
+            ws = jax.tree.map(lambda x: x[:n_walkers], ws.replace(data=ws.data.replace(_impl=None)))
+            ws = ws.replace(data=ws.data.replace(_impl=impl_))
+        else:
+            ws = jax.tree.map(lambda x: x[:n_walkers], ws)
         frames_all = None
         if record and out_frames:
             frames_all = jax.tree.map(lambda *xs: np.concatenate(xs), *out_frames)

@@ -1,0 +1,59 @@
+#!/bin/bash
+# Issue #15 on one GPU, in stages that each write their own files under $OUT (a stage cut off by
+# the deadline loses only itself). Through the device tool, with carry [".whl"] the first time;
+# Warp stages need warp-lang, brought in parts before (scripts/warp_wheel_parts.sh: one call per
+# part, back to back, then `install`):
+#   DL=560 OUT=$OUT bash scripts/device_issue15.sh [stage ...]
+# stages (each `mjx-walk bench` row: physics alone, the whole walker, the stock MJX humanoid):
+#   jax        the JAX backend at 4096 (with mujoco.batch on every CPU core) and 32768,65536
+#   warp       the same on MuJoCo Warp (sim.impl = "warp")
+#   levers     scripts/bench_variants.py: base, the stacked levers (combo), unroll 2/4, at 4096;
+#              then base and combo with XLA command buffers and Triton GEMM
+#   scenario   the paper's 200 s scenario, 4096 walkers, on Warp ($SCEN_SETS adds --set's)
+#   warm       first control tick of four fresh processes (JAX cache, stored executables), 4096
+# $WALKERS_BIG (default 32768,65536): the large batch sizes of jax/warp.
+source "$(dirname "$0")/device_prelude.sh"
+WARP=(--set 'sim.impl="warp"')
+bench_rows() {  # bench_rows NAME [--set ...]: 4096 with the CPU peer, then the large batches
+  local name=$1; shift
+  timeout -s INT $(tmo 200) python3 -m mjx_walk bench configs/paper.toml "$@" --walkers 4096 --steps 200 \
+    --repeats 5 --cpu-peer --no-warm --json "$OUT/${name}_4096.json" > "$OUT/${name}_4096.log" 2>&1
+  stamp "$name 4096 rc=$?"; grep -A3 "walkers  " "$OUT/${name}_4096.log" | tee -a "$OUT/stages.log"
+  timeout -s INT $(tmo 300) python3 -m mjx_walk bench configs/paper.toml "$@" --walkers ${WALKERS_BIG:-32768,65536} \
+    --steps 50 --repeats 3 --no-warm --json "$OUT/${name}_big.json" > "$OUT/${name}_big.log" 2>&1
+  stamp "$name big rc=$?"; grep -A3 "walkers  " "$OUT/${name}_big.log" | tee -a "$OUT/stages.log"
+}
+for st in ${*:-jax}; do
+  if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
+  stamp "start $st"
+  case $st in
+    jax) bench_rows jax ;;
+    warp)
+      python3 -c "import warp; print('warp', warp.__version__)" 2>&1 | tail -1 | tee -a "$OUT/card.txt"
+      bench_rows warp "${WARP[@]}" ;;
+    levers)
+      timeout -s INT $(tmo 300) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+        --repeats 5 --only base,combo,unroll2 --json "$OUT/levers.json" > "$OUT/levers.log" 2>&1
+      tail -6 "$OUT/levers.log" | tee -a "$OUT/stages.log"
+      timeout -s INT $(tmo 200) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+        --repeats 5 --only base,combo \
+        --xla-flags="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUSTOM_CALL,WHILE,CONDITIONAL --xla_gpu_graph_min_graph_size=1 --xla_gpu_triton_gemm_any=true" \
+        --json "$OUT/levers_flags.json" > "$OUT/levers_flags.log" 2>&1
+      tail -4 "$OUT/levers_flags.log" | tee -a "$OUT/stages.log" ;;
+    scenario)
+      timeout -s INT $(tmo 480) python3 -m mjx_walk run configs/paper.toml --walkers 4096 "${WARP[@]}" \
+        --set scenario.init_noise=0.01 ${SCEN_SETS:-} --quiet --out "$OUT/paper_warp_4096" \
+        > "$OUT/paper_warp_4096.log" 2>&1
+      stamp "scenario rc=$?"; tail -6 "$OUT/paper_warp_4096.log" | tee -a "$OUT/stages.log" ;;
+    warm)
+      timeout -s INT $(tmo 400) python3 -c "from mjx_walk import bench; import json
+for name, ex in (('first', False), ('jax_cache', False), ('exec_store', True), ('exec_cache', True)):
+    print(json.dumps({name: bench.warm_start_seconds('configs/paper.toml', [], 4096, exec_cache=ex)}), flush=True)" \
+        > "$OUT/warm.log" 2>&1
+      stamp "warm rc=$?"; cat "$OUT/warm.log" | cut -c1-400 | tee -a "$OUT/stages.log" ;;
+    *) stamp "unknown stage $st" ;;
+  esac
+  stamp "end $st"
+done
+find "$OUT" -name trajectory.npz -size +40M -delete
+pack_out

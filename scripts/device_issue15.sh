@@ -6,7 +6,14 @@
 #   DL=560 OUT=$OUT bash scripts/device_issue15.sh [stage ...]
 # stages (each `mjx-walk bench` row: physics alone, the whole walker, the stock MJX humanoid):
 #   jax        the JAX backend at 4096 (with mujoco.batch on every CPU core) and 32768,65536
-#   warp       the same on MuJoCo Warp (sim.impl = "warp")
+#              (jax4096, jaxbig: one of the two)
+#   warp       the same on MuJoCo Warp (sim.impl = "warp"; warp4096, warpbig)
+# The Warp wheel in three calls (WHL=.whl-bench: the wheels less pyarrow, 21 MiB, beside part 1):
+#   bash scripts/warp_wheel_parts.sh split WHEEL 36      (here: parts of 36, 53, 53 MiB)
+#   carry [".whl-bench", ".warp/p1"]: bash scripts/warp_wheel_parts.sh stash 1 && WHL=.whl-bench ... jax4096
+#   carry [".warp/p2"]: bash scripts/warp_wheel_parts.sh stash 2
+#   carry [".warp/p3"]: bash scripts/warp_wheel_parts.sh stash 3 && bash scripts/warp_wheel_parts.sh install \
+#                       && WHL=.whl-bench ... warp jaxbig
 #   levers     scripts/bench_variants.py: base, the stacked levers (combo), unroll 2/4, at 4096;
 #              then base and combo with XLA command buffers and Triton GEMM
 #   scenario   the paper's 200 s scenario, 4096 walkers, on Warp ($SCEN_SETS adds --set's)
@@ -14,23 +21,29 @@
 # $WALKERS_BIG (default 32768,65536): the large batch sizes of jax/warp.
 source "$(dirname "$0")/device_prelude.sh"
 WARP=(--set 'sim.impl="warp"')
-bench_rows() {  # bench_rows NAME [--set ...]: 4096 with the CPU peer, then the large batches
+bench_small() {  # bench_small NAME [--set ...]: 4096 walkers, with mujoco.batch on every CPU core
   local name=$1; shift
   timeout -s INT $(tmo 200) python3 -m mjx_walk bench configs/paper.toml "$@" --walkers 4096 --steps 200 \
     --repeats 5 --cpu-peer --no-warm --json "$OUT/${name}_4096.json" > "$OUT/${name}_4096.log" 2>&1
   stamp "$name 4096 rc=$?"; grep -A3 "walkers  " "$OUT/${name}_4096.log" | tee -a "$OUT/stages.log"
+}
+bench_big() {  # bench_big NAME [--set ...]: the large batches ($WALKERS_BIG)
+  local name=$1; shift
   timeout -s INT $(tmo 300) python3 -m mjx_walk bench configs/paper.toml "$@" --walkers ${WALKERS_BIG:-32768,65536} \
     --steps 50 --repeats 3 --no-warm --json "$OUT/${name}_big.json" > "$OUT/${name}_big.log" 2>&1
   stamp "$name big rc=$?"; grep -A3 "walkers  " "$OUT/${name}_big.log" | tee -a "$OUT/stages.log"
 }
+warp_version() { python3 -c "import warp; print('warp', warp.__version__)" 2>&1 | tail -1 | tee -a "$OUT/card.txt"; }
 for st in ${*:-jax}; do
   if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
   stamp "start $st"
   case $st in
-    jax) bench_rows jax ;;
-    warp)
-      python3 -c "import warp; print('warp', warp.__version__)" 2>&1 | tail -1 | tee -a "$OUT/card.txt"
-      bench_rows warp "${WARP[@]}" ;;
+    jax) bench_small jax; bench_big jax ;;
+    jax4096) bench_small jax ;;
+    jaxbig) bench_big jax ;;
+    warp) warp_version; bench_small warp "${WARP[@]}"; bench_big warp "${WARP[@]}" ;;
+    warp4096) warp_version; bench_small warp "${WARP[@]}" ;;
+    warpbig) warp_version; bench_big warp "${WARP[@]}" ;;
     levers)
       timeout -s INT $(tmo 300) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
         --repeats 5 --only base,combo,unroll2 --json "$OUT/levers.json" > "$OUT/levers.log" 2>&1

@@ -2,7 +2,9 @@
 # the output folder, the deadline helpers (left: seconds to DL; tmo N: min(N, left)), a stamp
 # line into stages.log, and the card and versions into card.txt.
 set -u
-python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl \
+# WHL: the wheel folder (default .whl; .whl-bench: the same less pyarrow, for bench-only calls
+# that carry a Warp part beside it)
+python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site ${WHL:-.whl}/*.whl \
   2>/dev/null
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/mjxcache
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"

@@ -2,7 +2,9 @@
 # warp-lang (MuJoCo Warp's runtime, ~142 MiB) onto the GPU machine, whose commands each receive at
 # most 64 MiB of carried files (issue #15): split it here into parts, carry one part a command
 # (back to back, while the machine stays up), reassemble and install it there.
-#   here:   bash scripts/warp_wheel_parts.sh split WHEEL      -> .warp/p1 .warp/p2 .warp/p3 (+ SHA256)
+#   here:   bash scripts/warp_wheel_parts.sh split WHEEL [MIB ...] -> .warp/p1 .warp/p2 .warp/p3 (+ SHA256)
+#           (MIB: the sizes of the first parts, e.g. 38 to ride with a 24 MiB wheel folder; the
+#           rest of the wheel is split evenly over the remaining parts)
 #   device: bash scripts/warp_wheel_parts.sh stash N          (carry [".warp/pN"]: keeps part N in /tmp/warp_parts)
 #   device: bash scripts/warp_wheel_parts.sh install [TARGET] (after every part: checks the SHA-256,
 #           pip-installs into TARGET, default /tmp/site, the device prelude's PYTHONPATH entry)
@@ -12,16 +14,26 @@ PARTS=${WARP_PARTS:-3}
 STASH=${WARP_STASH:-/tmp/warp_parts}
 case ${1:-} in
   split)
-    whl=${2:?wheel path}
+    whl=${2:?wheel path}; shift 2
     rm -rf .warp && mkdir -p .warp
     size=$(stat -c %s "$whl")
-    chunk=$(( (size + PARTS - 1) / PARTS ))
-    (( chunk < 60 * 1024 * 1024 )) || { echo "parts of $chunk bytes exceed 60 MiB: raise WARP_PARTS" >&2; exit 2; }
+    sizes=(); for mib in "$@"; do sizes+=($(( mib * 1024 * 1024 ))); done
+    (( ${#sizes[@]} < PARTS )) || { echo "at most $(( PARTS - 1 )) part sizes for $PARTS parts" >&2; exit 2; }
+    fixed=0; for b in "${sizes[@]}"; do fixed=$(( fixed + b )); done
+    rest=$(( PARTS - ${#sizes[@]} ))
+    chunk=$(( (size - fixed + rest - 1) / rest ))
+    (( chunk > 0 )) || { echo "the part sizes given exceed the wheel" >&2; exit 2; }
+    while (( ${#sizes[@]} < PARTS )); do sizes+=("$chunk"); done
+    for b in "${sizes[@]}"; do
+      (( b < 60 * 1024 * 1024 )) || { echo "a part of $b bytes exceeds 60 MiB: raise WARP_PARTS" >&2; exit 2; }
+    done
     name=$(basename "$whl")
+    off=0
     for i in $(seq 1 "$PARTS"); do
       mkdir -p ".warp/p$i"
-      dd if="$whl" of=".warp/p$i/part" bs=1M iflag=skip_bytes,count_bytes skip=$(( (i - 1) * chunk )) \
-        count="$chunk" status=none
+      dd if="$whl" of=".warp/p$i/part" bs=1M iflag=skip_bytes,count_bytes skip="$off" \
+        count="${sizes[$(( i - 1 ))]}" status=none
+      off=$(( off + ${sizes[$(( i - 1 ))]} ))
       echo "$name" > ".warp/p$i/name"
     done
     (cd "$(dirname "$whl")" && sha256sum "$name") | awk '{print $1}' | tee .warp/p1/sha256 > /dev/null

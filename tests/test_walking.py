@@ -26,9 +26,11 @@ def test_paper_faithful_gait_is_the_papers_cycle():
         assert not r["fell"] and not r["diverged"], r
         assert r["steps"] >= 9
         assert r["push_end_timer"] == 0 and r["pushes"] >= 9  # every push ended by a sensor event
-        # heel, then toe (measured 0.11-0.17 / 0.77-0.84 / 0.04 in these 5 s; the flat foot of
-        # paper_legacy.toml: about 0.01 / 0.01 / 0.98)
-        assert r["ssp_heel_share"] > 0.08 and r["ssp_toe_share"] > 0.5 and r["ssp_flat_share"] < 0.08, r
+        # heel, then toe: measured 0.29-0.31 / 0.66-0.68 / 0.03 in these 5 s (rocker_offset
+        # 0.04 rad, ramped in over the first 6 of 14 steps; 0.35 / 0.60 / 0.03 over 200 s); with
+        # rocker_offset 0, 0.11-0.17 / 0.77-0.84 / 0.04; the flat foot of paper_legacy.toml:
+        # about 0.01 / 0.01 / 0.98
+        assert r["ssp_heel_share"] > 0.25 and r["ssp_toe_share"] > 0.5 and r["ssp_flat_share"] < 0.06, r
         assert 0.8 <= r["heel_toe_per_step"] <= 1.2  # one transition a step (+1: the start)
 
 

@@ -62,6 +62,7 @@ class Tick:
     tau_sw_pcs: jax.Array  # (3,) eq. (16) torque on the torso (set by the torso law), N m
     t: jax.Array  # time, s
     q_hold: jax.Array  # (nu,) standing pose (ControllerState.q_hold), rad
+    rocker_offset: jax.Array  # two-point foot's extra toe-up now (rocker_offset, ramped in over the first steps), rad
 
 
 def _pd(kp, kd, q_d, q, qd):
@@ -173,7 +174,8 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     pitch_feet = euler_zmyx_angles(s.foot_R)[2]  # sole pitch of both feet, rad
     tau_ap = jnp.where(p.flat_foot > 0.5,
                        -p.kp_ankle * pitch_feet[lead] - p.kd_ankle * s.qd[ap[lead]],
-                       two_point_foot_torque(p, s, lead, pitch_feet[lead], k.phase == SSP_TOE, idx))
+                       two_point_foot_torque(p, s, lead, pitch_feet[lead], k.phase == SSP_TOE, idx,
+                                             k.rocker_offset))
     # Standing (STAND phase, standing test): both ankle pitches hold the soles flat (the legs and
     # the floor make a rigid triangle), or with flat_foot the COM over the middle of the feet (an
     # ankle torque -tau rotates the leg about +x, i.e. moves the COM to -Y) ...
@@ -192,7 +194,8 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     # toe) keeps its toe-support law, so it is still loaded when the push begins.
     o = k.other
     hold = (k.phase == LIP) & (p.lip_trail_hold > 0.5) & (p.flat_foot <= 0.5) & ~k.standing
-    tau = tau.at[ap[o]].add(jnp.where(hold, two_point_foot_torque(p, s, o, pitch_feet[o], True, idx), 0.0))
+    tau = tau.at[ap[o]].add(jnp.where(hold, two_point_foot_torque(p, s, o, pitch_feet[o], True, idx,
+                                                                         k.rocker_offset), 0.0))
     # ... and both ankle rolls hold it laterally (an ankle-roll torque -tau pushes the leg to -X).
     # Open question: the sign of this law against MuJoCo's response (docs/results.md, "Start
     # from standing still"): flipped, it fell sooner, so it stays as it was.
@@ -214,7 +217,7 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     return tau, k
 
 
-def two_point_foot_torque(p, s: Sensors, side, pitch_foot, on_toe, idx: RobotIndex):
+def two_point_foot_torque(p, s: Sensors, side, pitch_foot, on_toe, idx: RobotIndex, offset=0.0):
     """Stance ankle pitch of the two-point foot (III-A), N m.
 
     The sole is held perpendicular to the hip -> ankle line, so the foot rolls with the leg: toe
@@ -225,7 +228,7 @@ def two_point_foot_torque(p, s: Sensors, side, pitch_foot, on_toe, idx: RobotInd
     """
     ap = jnp.asarray(idx.ankle_pitch)[side]
     anchor = s.joint_anchor[ap]
-    target = leg_line_pitch(s.hip_pos[side], anchor)
+    target = leg_line_pitch(s.hip_pos[side], anchor) + offset
     pivot = jnp.where(on_toe, s.toe_pos[side], s.heel_pos[side])
     moment = jnp.dot(s.joint_axis[ap], jnp.cross(pivot - anchor, s.foot_force[side]))
     return p.kp_rocker * (target - pitch_foot) - p.kd_rocker * s.qd[ap] - p.k_pivot_ff * moment
@@ -309,6 +312,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
         r_tor_d=euler_zmyx_matrix(0.0, 0.0, -p.torso_pitch), in_double=in_double,
         v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3), t=t, q_hold=st.q_hold,
+        rocker_offset=p.rocker_offset * jnp.clip(st.step / jnp.maximum(p.rocker_ramp_steps, 1e-6), 0.0, 1.0),
     )
     tau = jnp.zeros(idx.nu)
     for law in LIMB_LAWS:

@@ -6,8 +6,8 @@
 #   DL=560 OUT=$OUT bash scripts/device_issue15.sh [stage ...]
 # stages (each `mjx-walk bench` row: physics alone, the whole walker, the stock MJX humanoid):
 #   jax        the JAX backend at 4096 (with mujoco.batch on every CPU core) and 32768,65536
-#              (jax4096, jaxbig: one of the two)
-#   warp       the same on MuJoCo Warp (sim.impl = "warp"; warp4096, warpbig)
+#              (jax4096, jaxbig: one of the two; jaxphys: physics alone + stock at 8k/32k/65k)
+#   warp       the same on MuJoCo Warp (sim.impl = "warp"; warp4096, warpbig, warpphys)
 # The Warp wheel in three calls (WHL=.whl-bench: the wheels less pyarrow, 21 MiB, beside part 1):
 #   bash scripts/warp_wheel_parts.sh split WHEEL 36      (here: parts of 36, 53, 53 MiB)
 #   carry [".whl-bench", ".warp/p1"]: bash scripts/warp_wheel_parts.sh stash 1 && WHL=.whl-bench ... jax4096
@@ -33,6 +33,13 @@ bench_big() {  # bench_big NAME [--set ...]: the large batches ($WALKERS_BIG)
     --steps 50 --repeats 3 --no-warm --json "$OUT/${name}_big.json" > "$OUT/${name}_big.log" 2>&1
   stamp "$name big rc=$?"; grep -A3 "walkers  " "$OUT/${name}_big.log" | tee -a "$OUT/stages.log"
 }
+bench_phys() {  # bench_phys NAME [--set ...]: physics alone and the stock humanoid, 8192/32768/65536
+  local name=$1; shift
+  timeout -s INT $(tmo 300) python3 -m mjx_walk bench configs/paper.toml "$@" --physics-only \
+    --walkers ${WALKERS_PHYS:-8192,32768,65536} --steps 100 --repeats 3 --no-warm \
+    --json "$OUT/${name}_phys.json" > "$OUT/${name}_phys.log" 2>&1
+  stamp "$name phys rc=$?"; grep -A4 "walkers  " "$OUT/${name}_phys.log" | tee -a "$OUT/stages.log"
+}
 warp_version() { python3 -c "import warp; print('warp', warp.__version__)" 2>&1 | tail -1 | tee -a "$OUT/card.txt"; }
 for st in ${*:-jax}; do
   if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
@@ -40,6 +47,8 @@ for st in ${*:-jax}; do
   case $st in
     jax) bench_small jax; bench_big jax ;;
     jax4096) bench_small jax ;;
+    jaxphys) bench_phys jax ;;
+    warpphys) warp_version; bench_phys warp "${WARP[@]}" ;;
     jaxbig) bench_big jax ;;
     warp) warp_version; bench_small warp "${WARP[@]}"; bench_big warp "${WARP[@]}" ;;
     warp4096) warp_version; bench_small warp "${WARP[@]}" ;;

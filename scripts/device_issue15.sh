@@ -18,6 +18,7 @@
 #              then base and combo with XLA command buffers and Triton GEMM
 #   scenario   the paper's 200 s scenario, 4096 walkers, on Warp ($SCEN_SETS adds --set's)
 #   warm       first control tick of four fresh processes (JAX cache, stored executables), 4096
+#              ($WARM_RUNS: some of first,jax_cache,exec_store,exec_cache)
 # $WALKERS_BIG (default 32768,65536): the large batch sizes of jax/warp.
 source "$(dirname "$0")/device_prelude.sh"
 WARP=(--set 'sim.impl="warp"')
@@ -69,8 +70,9 @@ for st in ${*:-jax}; do
       stamp "scenario rc=$?"; tail -6 "$OUT/paper_warp_4096.log" | tee -a "$OUT/stages.log" ;;
     warm)
       timeout -s INT $(tmo 400) python3 -c "from mjx_walk import bench; import json
-for name, ex in (('first', False), ('jax_cache', False), ('exec_store', True), ('exec_cache', True)):
-    print(json.dumps({name: bench.warm_start_seconds('configs/paper.toml', [], 4096, exec_cache=ex)}), flush=True)" \
+runs = dict((('first', False), ('jax_cache', False), ('exec_store', True), ('exec_cache', True)))
+for name in '${WARM_RUNS:-first,jax_cache,exec_store,exec_cache}'.split(','):
+    print(json.dumps({name: bench.warm_start_seconds('configs/paper.toml', [], 4096, exec_cache=runs[name])}), flush=True)" \
         > "$OUT/warm.log" 2>&1
       stamp "warm rc=$?"; cat "$OUT/warm.log" | cut -c1-400 | tee -a "$OUT/stages.log" ;;
     *) stamp "unknown stage $st" ;;

@@ -26,12 +26,29 @@ def test_paper_faithful_gait_is_the_papers_cycle():
         assert not r["fell"] and not r["diverged"], r
         assert r["steps"] >= 9
         assert r["push_end_timer"] == 0 and r["pushes"] >= 9  # every push ended by a sensor event
-        # heel, then toe: measured 0.29-0.31 / 0.66-0.68 / 0.03 in these 5 s (rocker_offset
-        # 0.04 rad, ramped in over the first 6 of 14 steps; 0.35 / 0.60 / 0.03 over 200 s); with
-        # rocker_offset 0, 0.11-0.17 / 0.77-0.84 / 0.04; the flat foot of paper_legacy.toml:
-        # about 0.01 / 0.01 / 0.98
-        assert r["ssp_heel_share"] > 0.25 and r["ssp_toe_share"] > 0.5 and r["ssp_flat_share"] < 0.06, r
+        # heel, then toe (measured 0.11-0.17 / 0.77-0.84 / 0.04 in these 5 s; the flat foot of
+        # paper_legacy.toml: about 0.01 / 0.01 / 0.98)
+        assert r["ssp_heel_share"] > 0.08 and r["ssp_toe_share"] > 0.5 and r["ssp_flat_share"] < 0.08, r
         assert 0.8 <= r["heel_toe_per_step"] <= 1.2  # one transition a step (+1: the start)
+
+
+def test_rocker_offset_moves_the_heel_to_toe_roll_later():
+    """controller.rocker_offset (0.04 rad, ramped in over 6 steps): the heel carries the foot alone
+    for more of the single support than at 0 (measured over these 5 s: 0.29-0.31 against
+    0.11-0.17; 0.35 against 0.18 over the 200 s scenario, docs/results.md)."""
+    engine.enable_compilation_cache()
+    cfg = config.load("configs/paper.toml", [
+        "scenario.walkers=4", "scenario.duration=5.0", "scenario.init_noise=0.01", "scenario.seed=100"])
+    eng = engine.Engine(cfg)
+    params = eng.batch_params(cfg)
+    off = jnp.asarray([0.0, 0.0, 0.04, 0.04], jnp.float32)
+    res = eng.run(params.replace(ctrl=dataclasses.replace(params.ctrl, rocker_offset=off)), cfg.scenario.duration)
+    for r in res.rows:
+        assert not r["fell"], r
+    h0 = max(r["ssp_heel_share"] for r in res.rows[:2])
+    h1 = min(r["ssp_heel_share"] for r in res.rows[2:])
+    assert h0 < 0.2 and h1 > 0.25, (h0, h1)
+    assert all(r["ssp_flat_share"] < 0.06 for r in res.rows[2:])
 
 
 def test_the_push_sets_the_speed():

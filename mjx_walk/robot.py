@@ -47,6 +47,10 @@ def contact_record_slices() -> dict[str, slice]:
         at += CONTACT_DATA_SIZE[name]
     return out
 
+# Foot contact spheres: two on each heel and toe line, inner and outer (geom names).
+FOOT_SPHERE_LINES, FOOT_SPHERE_SIDES = ("heel", "toe"), ("in", "out")
+FOOT_SPHERES = tuple(f"{s}_{line}_{k}" for s in SIDES for line in FOOT_SPHERE_LINES for k in FOOT_SPHERE_SIDES)
+
 # Leg-leg contact pairs (geom names) when PhysicsParams.self_collision is on.
 SELF_COLLISION_PAIRS = (("left_calf", "right_calf"), ("left_foot_col", "right_foot_col"),
                         ("left_foot_col", "right_calf"), ("right_foot_col", "left_calf"))
@@ -289,8 +293,8 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
              size=[p.foot_width / 2, p.foot_length / 2, 0.4 * h],
              pos=[0, (y_heel + y_toe) / 2, -0.6 * h])
         r = p.contact_radius
-        for line, y in (("heel", y_heel + r), ("toe", y_toe - r)):
-            for k, x in (("in", -sx), ("out", sx)):
+        for line, y in zip(FOOT_SPHERE_LINES, (y_heel + r, y_toe - r)):
+            for k, x in zip(FOOT_SPHERE_SIDES, (-sx, sx)):
                 foot.add_geom(name=f"{side}_{line}_{k}", type=SPH, size=[r, 0, 0], mass=0.0,
                               pos=[x * (p.foot_width / 2 - r), y, -h + r], rgba=[0.9, 0.4, 0.2, 1],
                               contype=0, conaffinity=1, condim=4 if p.torsional_friction > 0 else 3,
@@ -327,16 +331,13 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
                   mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM)
     spec.add_key(name="stand", qpos=standing_qpos(p, phys.planar).tolist())
     if contact_sensors:
-        for side in SIDES:
-            for line in ("heel", "toe"):
-                for k in ("in", "out"):
-                    g = f"{side}_{line}_{k}"
-                    sen = spec.add_sensor(name=CONTACT_SENSOR_PREFIX + g, type=mujoco.mjtSensor.mjSENS_CONTACT,
-                                          objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=g,
-                                          reftype=mujoco.mjtObj.mjOBJ_GEOM, refname="floor")
-                    sen.intprm[0] = sum(1 << CONTACT_DATA_BITS[n] for n in CONTACT_SENSOR_DATA)
-                    sen.intprm[1] = 0  # reduce: none
-                    sen.intprm[2] = 1  # one contact (a sphere on a plane has at most one)
+        for g in FOOT_SPHERES:
+            sen = spec.add_sensor(name=CONTACT_SENSOR_PREFIX + g, type=mujoco.mjtSensor.mjSENS_CONTACT,
+                                  objtype=mujoco.mjtObj.mjOBJ_GEOM, objname=g,
+                                  reftype=mujoco.mjtObj.mjOBJ_GEOM, refname="floor")
+            sen.intprm[0] = sum(1 << CONTACT_DATA_BITS[n] for n in CONTACT_SENSOR_DATA)
+            sen.intprm[1] = 0  # reduce: none
+            sen.intprm[2] = 1  # one contact (a sphere on a plane has at most one)
     return spec
 
 

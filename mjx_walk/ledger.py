@@ -19,7 +19,10 @@ MJX one). Named terms per step:
 - ``w_impact``: constraint work from touchdown to the end of the landing impact (LIP), the
   landing loss; ``w_constraint``: all constraint work of the step;
 - ``impulse`` / ``impulse_cmd``: the trailing foot's ground-reaction impulse while pushing and
-  the commanded f(i) x push duration.
+  the commanded f(i) x push duration;
+- ``w_stance_<joint>`` / ``w_other_<joint>``: actuator work of each leg joint (``LEG_JOINTS``),
+  of the leg in stance at each tick (the leading leg in double support) and of the other one
+  (swing, or trailing while it pushes); ``w_waist``, ``w_arms``: the rest. They sum to ``w_act``.
 
 Host-side numpy and MuJoCo only (an edge module, like ``report``).
 """
@@ -120,6 +123,8 @@ def step_ledger(frames, model, cfg, walker: int = 0) -> list[dict]:
     pw = tick_powers(model, qpos, qvel, ctrl, ctrl_dt, ext, torso)
     act_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
     leg_act = np.array([[act_names.index(f"{s}_{j}") for j in LEG_JOINTS] for s in SIDES])
+    waist_act = [i for i, n in enumerate(act_names) if n.startswith("waist_")]
+    arm_act = [i for i, n in enumerate(act_names) if i not in set(leg_act.ravel()) | set(waist_act)]
 
     touch = np.flatnonzero(np.diff(step) > 0) + 1  # frames at which a touchdown was counted
     rows = []
@@ -134,6 +139,9 @@ def step_ledger(frames, model, cfg, walker: int = 0) -> list[dict]:
         lip_end = k[0] + (lip[-1] + 1 if lip.size else 0)  # ticks up to the end of the landing impact
         w_impact = float(pw["w_constraint"][a + 1:lip_end + 1].sum()) if lip.size else 0.0
         grf = np.linalg.norm(foot[k, :, :], axis=-1)[np.arange(len(k)), trailing]
+        rows_k = np.arange(len(k))[:, None]
+        w_stance = wa[rows_k, leg_act[stance[k]]].sum(axis=0)  # (6,) per leg joint
+        w_other = wa[rows_k, leg_act[trailing]].sum(axis=0)
         w_act = float(wa.sum())
         w_con = float(pw["w_constraint"][k].sum())
         w_pas = float(pw["w_passive"][k].sum())
@@ -151,6 +159,9 @@ def step_ledger(frames, model, cfg, walker: int = 0) -> list[dict]:
             "push_time": float(pushing.sum() * ctrl_dt),
             "impulse": float(np.sum(grf * pushing) * ctrl_dt),
             "impulse_cmd": float(np.sum(f_des[k] * pushing) * ctrl_dt),
+            **{f"w_stance_{j}": float(w) for j, w in zip(LEG_JOINTS, w_stance)},
+            **{f"w_other_{j}": float(w) for j, w in zip(LEG_JOINTS, w_other)},
+            "w_waist": float(wa[:, waist_act].sum()), "w_arms": float(wa[:, arm_act].sum()),
         })
     return rows
 
@@ -167,6 +178,14 @@ def summary(rows: list[dict]) -> dict:
             "w_passive": s("w_passive"), "d_energy": s("d_ke") + s("d_pe"), "residual": s("residual"),
             "residual_share_median": float(np.nanmedian(res)), "residual_share_max": float(np.nanmax(res)),
             "impulse_ratio": s("impulse") / cmd if cmd > 0 else math.nan}
+
+
+def joint_table(rows: list[dict]) -> list[tuple[str, float, float]]:
+    """Mean actuator work per step by leg joint, J: (joint, stance leg, other leg), then waist and arms."""
+    n = max(len(rows), 1)
+    mean = lambda key: float(sum(r[key] for r in rows)) / n
+    out = [(j, mean(f"w_stance_{j}"), mean(f"w_other_{j}")) for j in LEG_JOINTS]
+    return out + [("waist", mean("w_waist"), math.nan), ("arms", mean("w_arms"), math.nan)]
 
 
 def write_csv(rows: list[dict], path) -> Path:

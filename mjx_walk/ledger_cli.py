@@ -13,8 +13,11 @@ def register(sub) -> None:
     p.add_argument("run_dir", help="a `mjx-walk run --record N --set output.record_hz=1000 --out DIR` directory")
     p.add_argument("--walker", type=int, default=0, help="recorded walker to balance (default 0)")
     p.add_argument("--from", dest="t0", type=float, default=0.0, help="steps that start before this are left out, s")
+    p.add_argument("--to", dest="t1", type=float, default=None, help="steps that end after this are left out, s")
     p.add_argument("--csv", help="per-step rows to this CSV (default RUN_DIR/ledger_w<walker>.csv)")
     p.add_argument("--figure", help="draw push work vs landing loss and the push impulse to this PNG")
+    p.add_argument("--joints", action="store_true",
+                   help="also print the actuator work per step by joint, stance leg against the other leg")
     p.set_defaults(func=cmd_ledger)
 
 
@@ -46,7 +49,7 @@ def cmd_ledger(a) -> int:
         rows = ledger.step_ledger(dict(z), model, cfg, a.walker)
     except ledger.LedgerError as e:
         raise UsageError(f"{traj_path}: {e}") from None
-    rows = [r for r in rows if r["t_start"] >= a.t0]
+    rows = [r for r in rows if r["t_start"] >= a.t0 and (a.t1 is None or r["t_end"] <= a.t1)]
     if not rows:
         print("no complete step in the recording (a step runs from one touchdown to the next)")
         return 1
@@ -60,6 +63,13 @@ def cmd_ledger(a) -> int:
           f"(per step |residual| / gross work: median {s['residual_share_median']:.2%}, "
           f"worst {s['residual_share_max']:.2%})")
     print(f"  push impulse: {s['impulse_ratio']:.1%} of the commanded f(i) x duration")
+    if a.joints:
+        print("  actuator work per step by joint, J (mean over these steps; stance = the leg in stance at each tick,")
+        print("  other = swing, or trailing while pushing)")
+        print(f"    {'joint':12s} {'stance':>8s} {'other':>8s}")
+        for name, w_st, w_ot in ledger.joint_table(rows):
+            other = "" if w_ot != w_ot else f"{w_ot:8.2f}"
+            print(f"    {name:12s} {w_st:8.2f} {other:>8s}")
     out_csv = a.csv or os.path.join(a.run_dir, f"ledger_w{a.walker}.csv")
     ledger.write_csv(rows, out_csv)
     print(f"rows: {out_csv}")

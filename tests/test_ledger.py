@@ -121,3 +121,39 @@ def test_ledger_command(recorded, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "landing loss" in out and "balance residual" in out
     assert (run / "ledger_w1.csv").exists() and (tmp_path / "l.png").exists()
+
+
+def test_ledger_work_by_joint(recorded, tmp_path, capsys):
+    """The per-joint columns partition the actuator work, and each tick's work goes to the leg that is in stance then."""
+    import json
+
+    from mjx_walk import cli, configio
+
+    cfg, eng, frames = recorded
+    m = eng.mj_model
+    rows = ledger.step_ledger(frames, m, cfg, 0)
+    pw = ledger.tick_powers(m, frames["qpos"][:, 0].astype(float), frames["qvel"][:, 0].astype(float),
+                            frames["out.ctrl"][:, 0].astype(float), cfg.sim.control_dt)
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(m.nu)]
+    t, stance = frames["t"][:, 0], frames["stance"][:, 0]
+    for r in rows:
+        parts = [r[f"w_{role}_{j}"] for role in ("stance", "other") for j in ledger.LEG_JOINTS]
+        assert sum(parts) + r["w_waist"] + r["w_arms"] == pytest.approx(r["w_act"], rel=1e-9, abs=1e-9)
+        # tick by tick, by name: the stance side's hip pitch and the other side's knee
+        ticks = range(np.searchsorted(t, r["t_start"]) + 1, np.searchsorted(t, r["t_end"]) + 1)
+        hip = sum(pw["w_act"][k, names.index(f"{ledger.SIDES[stance[k]]}_hip_pitch")] for k in ticks)
+        knee = sum(pw["w_act"][k, names.index(f"{ledger.SIDES[1 - stance[k]]}_knee")] for k in ticks)
+        assert r["w_stance_hip_pitch"] == pytest.approx(hip, rel=1e-9, abs=1e-12)
+        assert r["w_other_knee"] == pytest.approx(knee, rel=1e-9, abs=1e-12)
+        assert r["w_other_hip_pitch"] > 0  # swinging the leg forward takes positive hip work
+    table = dict((j, (a, b)) for j, a, b in ledger.joint_table(rows))
+    assert table["hip_pitch"][1] == pytest.approx(np.mean([r["w_other_hip_pitch"] for r in rows]))
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "metrics.json").write_text(json.dumps({"config": configio.to_dict(cfg), "config_path": "paper"}))
+    np.savez_compressed(run / "trajectory.npz", **frames)
+    t_mid = float(rows[len(rows) // 2]["t_end"])
+    assert cli.main(["ledger", str(run), "--joints", "--to", str(t_mid)]) == 0
+    out = capsys.readouterr().out
+    assert "by joint" in out and "hip_pitch" in out and "arms" in out
+    assert f"{len(rows) // 2 + 1} steps" in out  # steps ending after --to are left out

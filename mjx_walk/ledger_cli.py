@@ -24,6 +24,8 @@ def register(sub) -> None:
 def cmd_ledger(a) -> int:
     from mjx_walk.cli import UsageError
 
+    if a.t1 is not None and a.t1 <= a.t0:
+        raise UsageError(f"--to {a.t1:g} must be later than --from {a.t0:g} (s)")
     meta_path = os.path.join(a.run_dir, "metrics.json")
     traj_path = os.path.join(a.run_dir, "trajectory.npz")
     for path in (meta_path, traj_path):
@@ -51,7 +53,8 @@ def cmd_ledger(a) -> int:
         raise UsageError(f"{traj_path}: {e}") from None
     rows = [r for r in rows if r["t_start"] >= a.t0 and (a.t1 is None or r["t_end"] <= a.t1)]
     if not rows:
-        print("no complete step in the recording (a step runs from one touchdown to the next)")
+        window = f" between {a.t0:g} and {a.t1:g} s" if a.t1 is not None else (f" from {a.t0:g} s" if a.t0 else "")
+        print(f"no complete step in the recording{window} (a step runs from one touchdown to the next)")
         return 1
     s = ledger.summary(rows)
     print(f"walker {a.walker}: {s['steps']} steps from {rows[0]['t_start']:.2f} s to {rows[-1]['t_end']:.2f} s")

@@ -157,3 +157,5 @@ def test_ledger_work_by_joint(recorded, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "by joint" in out and "hip_pitch" in out and "arms" in out
     assert f"{len(rows) // 2 + 1} steps" in out  # steps ending after --to are left out
+    assert cli.main(["ledger", str(run), "--from", "3", "--to", "2"]) == 2
+    assert "later than --from" in capsys.readouterr().err

@@ -124,7 +124,7 @@ def step_ledger(frames, model, cfg, walker: int = 0) -> list[dict]:
     act_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(model.nu)]
     leg_act = np.array([[act_names.index(f"{s}_{j}") for j in LEG_JOINTS] for s in SIDES])
     waist_act = [i for i, n in enumerate(act_names) if n.startswith("waist_")]
-    arm_act = [i for i, n in enumerate(act_names) if i not in set(leg_act.ravel()) | set(waist_act)]
+    arm_act = sorted(set(range(model.nu)) - set(leg_act.ravel().tolist()) - set(waist_act))
 
     touch = np.flatnonzero(np.diff(step) > 0) + 1  # frames at which a touchdown was counted
     rows = []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 
 
@@ -71,7 +72,7 @@ def cmd_ledger(a) -> int:
         print("  other = swing, or trailing while pushing)")
         print(f"    {'joint':12s} {'stance':>8s} {'other':>8s}")
         for name, w_st, w_ot in ledger.joint_table(rows):
-            other = "" if w_ot != w_ot else f"{w_ot:8.2f}"
+            other = "" if math.isnan(w_ot) else f"{w_ot:8.2f}"
             print(f"    {name:12s} {w_st:8.2f} {other:>8s}")
     out_csv = a.csv or os.path.join(a.run_dir, f"ledger_w{a.walker}.csv")
     ledger.write_csv(rows, out_csv)

@@ -70,7 +70,7 @@ for st in ${*:-jax}; do
       stamp "scenario rc=$?"; tail -6 "$OUT/paper_warp_4096.log" | tee -a "$OUT/stages.log" ;;
     warm)
       timeout -s INT $(tmo 400) python3 -c "from mjx_walk import bench; import json
-runs = dict((('first', False), ('jax_cache', False), ('exec_store', True), ('exec_cache', True)))
+runs = {'first': False, 'jax_cache': False, 'exec_store': True, 'exec_cache': True}  # name: stored executables on
 for name in '${WARM_RUNS:-first,jax_cache,exec_store,exec_cache}'.split(','):
     print(json.dumps({name: bench.warm_start_seconds('configs/paper.toml', [], 4096, exec_cache=runs[name])}), flush=True)" \
         > "$OUT/warm.log" 2>&1

@@ -111,6 +111,27 @@ class PushConfig:
 
 
 @dataclass(frozen=True)
+class HandConfig:
+    """The manual start's hand (mjx_walk/hand.py): a guiding force on the torso until ``release``."""
+
+    release: float = -1.0  # the hand lets go at this time, s (< 0: no hand)
+    fade: float = 1.0  # its force falls linearly to 0 over this time before the release, s
+    ramp: float = 3.0  # its reference speed rises from 0 at controller.start_time to the target over this, s
+    gain: float = 3.0  # forward force per kg of robot per m/s below the reference, 1/s
+    lateral_gain: float = 3.0  # lateral force per kg of robot per m/s of lateral speed (damping), 1/s
+    force_max: float = 100.0  # the hand's force magnitude capped at this, N
+
+    def validate(self) -> None:
+        """Refuse a hand of negative gain, fade or ramp, or of an absurd force."""
+        _in("release", self.release, -MAX_DURATION, MAX_DURATION, "s (< 0: no hand)")
+        _in("fade", self.fade, 0.0, MAX_DURATION, "s", lo_open=True)
+        _in("ramp", self.ramp, 0.0, MAX_DURATION, "s", lo_open=True)
+        _in("gain", self.gain, 0.0, 1e3, "1/s")
+        _in("lateral_gain", self.lateral_gain, 0.0, 1e3, "1/s")
+        _in("force_max", self.force_max, 0.0, MAX_PUSH_FORCE, "N")
+
+
+@dataclass(frozen=True)
 class VariationConfig:
     """Per-walker changes to the robot and the ground, applied to each walker's MJX model (data of
     one compiled program; needs ``sim.variations = true``): the robot builder makes the changed
@@ -165,6 +186,7 @@ class ScenarioConfig:
     # so the first swing starts like a periodic one (ignored in planar mode), m/s.
     init_lateral_speed: float = 0.1
     push: PushConfig = field(default_factory=PushConfig)
+    hand: HandConfig = field(default_factory=HandConfig)  # the manual start's hand (off by default)
     variation: VariationConfig = field(default_factory=VariationConfig)
 
     def validate(self) -> None:

@@ -29,7 +29,7 @@ with quiet_stdout():  # "Failed to import warp": not needed, MJX's JAX implement
     from mujoco import mjx
 from mjx_walk.tree import pytree
 
-from mjx_walk import aot, metrics, robot, runtime, xla_cpu
+from mjx_walk import aot, hand, metrics, robot, runtime, xla_cpu
 from mjx_walk.config import Config
 from mjx_walk.errors import UserError
 from mjx_walk.control.controller import ControlOutput, control_step
@@ -105,6 +105,7 @@ class WalkerParams:
     push_t: jax.Array  # s (< 0: none)
     push_dur: jax.Array  # s
     push_f: jax.Array  # (3,) N, world
+    hand: jax.Array  # (6,) scenario.hand: release s, fade s, ramp s, gain 1/s, lateral gain 1/s, force cap N
     init_noise: jax.Array  # rad
     start_stand: jax.Array  # 1: standing start (staggered stance, STAND phase), 0: kick start
     start_stance: jax.Array  # standing start: left foot ahead of the right, m
@@ -151,6 +152,7 @@ class Frame:
     foot_force: jax.Array  # (2, 3)
     cop: jax.Array  # (2, 3)
     torso_com: jax.Array  # (3,)
+    ext_force: jax.Array  # (3,) external force on the torso through this tick (push, hand), N, world
     out: ControlOutput
 
 
@@ -305,6 +307,8 @@ class Engine:
             steady_start=f32(sc.steady_window_start),
             push_t=f32(sc.push.time), push_dur=f32(sc.push.duration),
             push_f=np.array([sc.push.force_x, sc.push.force_y, 0.0], f32),
+            hand=np.array([sc.hand.release, sc.hand.fade, sc.hand.ramp, sc.hand.gain, sc.hand.lateral_gain,
+                           sc.hand.force_max], f32),
             init_noise=f32(sc.init_noise), init_speed=f32(sc.init_speed),
             start_stand=f32(sc.start == "stand"), start_stance=f32(sc.start_stance),
             init_lateral_speed=f32(sc.init_lateral_speed),
@@ -402,8 +406,9 @@ class Engine:
         out, cst = control_step(p.ctrl, cst, s, t, v_t, self.idx, self.ctrl_dt)
         ctrl = jnp.where(alive, out.ctrl, 0.0)
         in_push = (t >= p.push_t) & (t < p.push_t + p.push_dur) & (p.push_t >= 0)
+        f_hand = hand.hand_force(t, s.torso_com_vel, v_t, p.ctrl.start_time, *p.hand, self.idx.total_mass)
         xfrc = jnp.zeros((self.mj_model.nbody, 6)).at[self.idx.torso, :3].set(
-            jnp.where(in_push, p.push_f, 0.0))
+            jnp.where(in_push, p.push_f, 0.0) + jnp.where(alive, f_hand, 0.0))
         return s, out, cst, v_t, ctrl, xfrc
 
     def walker_model(self, p: WalkerParams) -> mjx.Model:
@@ -461,9 +466,9 @@ class Engine:
             v=s.torso_com_vel[1])
         acc = jax.tree.map(lambda new, old: jnp.where(ws.tick < n_end, new, old), acc, ws.acc)  # past the end: kept
         ws = WalkerState(data=d, ctrl=cst, acc=acc, tick=ws.tick + 1)
-        return ws, (s, out, v_t)
+        return ws, (s, out, v_t, xfrc[self.idx.torso, :3])
 
-    def _frame(self, ws: WalkerState, s: Sensors, out: ControlOutput, v_t) -> Frame:
+    def _frame(self, ws: WalkerState, s: Sensors, out: ControlOutput, v_t, ext_force) -> Frame:
         d = ws.data
         return Frame(
             t=ws.tick.astype(jnp.float32) * self.ctrl_dt, qpos=d.qpos, qvel=d.qvel, xpos=d.xpos, xquat=d.xquat,
@@ -471,7 +476,7 @@ class Engine:
             v_torso=s.torso_com_vel[1], v_step=ws.ctrl.v_avg, step_length=ws.ctrl.step_length,
             f_step=ws.ctrl.f_push, push_cause=ws.ctrl.push_cause, leg_gap=s.leg_gap,
             heel_force=s.heel_force, toe_force=s.toe_force,
-            foot_force=s.foot_force, cop=s.cop, torso_com=s.torso_com, out=out)
+            foot_force=s.foot_force, cop=s.cop, torso_com=s.torso_com, ext_force=ext_force, out=out)
 
     # ----------------------------------------------------------------- batches
     def shard(self, tree):
@@ -536,8 +541,8 @@ class Engine:
 
             def tick_rec(carry, _):
                 ws, buf, j = carry
-                ws, (s, out, v_t) = tick_b(params, ws, n_end)
-                fr = frame_b(*jax.tree.map(sel, (ws, s, out, v_t)))
+                ws, rec = tick_b(params, ws, n_end)
+                fr = frame_b(*jax.tree.map(sel, (ws, *rec)))
                 buf = jax.tree.map(lambda b, f: jax.lax.dynamic_update_index_in_dim(b, f, j, 0), buf, fr)
                 j = j + (ws.tick[0] % decim == 0).astype(jnp.int32)  # keep this slot on frame ticks
                 return (ws, buf, j), None

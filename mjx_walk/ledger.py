@@ -117,7 +117,10 @@ def step_ledger(frames, model, cfg, walker: int = 0) -> list[dict]:
     sc = cfg.scenario
     torso = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "torso")
     ext = None
-    if sc.push.time >= 0 and (sc.push.force_x or sc.push.force_y):
+    if "ext_force" in frames:  # the force each tick applied (push and hand), recorded by this version
+        ext = _walker(frames, "ext_force", walker).astype(float)
+        ext = ext if np.any(ext) else None
+    elif sc.push.time >= 0 and (sc.push.force_x or sc.push.force_y):  # older recordings: from the config
         on = (t - dt >= sc.push.time) & (t - dt < sc.push.time + sc.push.duration)  # tick k starts at t - dt
         ext = np.where(on[:, None], np.array([sc.push.force_x, sc.push.force_y, 0.0]), 0.0)
     pw = tick_powers(model, qpos, qvel, ctrl, ctrl_dt, ext, torso)

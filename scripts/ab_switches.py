@@ -3,9 +3,10 @@ times N seeds, all in one batched rollout; a Markdown table and a CSV of every w
 
     python scripts/ab_switches.py configs/paper.toml --seeds 16 --duration 200 --out docs/results/ab
 
-Variants are controller-only (traced gains: one compilation for all). Batch figures count every
-walker: survival is "standing / all", the error columns are over the standing walkers, and the
-table says how many that is.
+Variants are controller settings (traced gains: one compilation for all) or, under the key
+"scenario", config overrides of the walker's own parameters (the start, the hand: also traced
+data, the same compilation). Batch figures count every walker: survival is "standing / all", the
+error columns are over the standing walkers, and the table says how many that is.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ VARIANTS = {
     "land_from_com": {"land_from_com": 1.0},
     "push on a 0.12 s clock": {"push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0},
     "torso lean 0.03 rad": {"torso_pitch": 0.03},
+    "kick start (no hand)": {"scenario": ['scenario.start="kick"', "scenario.init_speed=0.69",
+                                          "scenario.hand.release=-1.0"]},
     "all departures": {"flat_foot": 1.0, "comp_full_waist": 1.0, "k_speed_place": 0.2, "land_from_com": 1.0,
                        "push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0,
                        "torso_pitch": 0.03},
@@ -57,10 +60,20 @@ def main(argv=None) -> int:
     params = eng.batch_params(cfg)
     # walker v * seeds + k: variant v, seed scenario.seed + k (the same seeds for every variant)
     seeds = (cfg.scenario.seed + np.tile(np.arange(a.seeds), len(names))).astype(np.uint32)
+    import jax
+
+    for v, name in enumerate(names):  # scenario variants: their rows' walker parameters from their config
+        if "scenario" in VARIANTS[name]:
+            alt = eng.batch_params(config.load(a.config, a.set + VARIANTS[name]["scenario"] + [
+                f"scenario.walkers={n}", f"scenario.duration={a.duration}"]))
+            rows_v = slice(v * a.seeds, (v + 1) * a.seeds)
+            params = jax.tree.map(lambda b, x: jnp.asarray(b).at[rows_v].set(jnp.asarray(x)[rows_v]), params, alt)
     ctrl = params.ctrl
     over = {}
     for v, name in enumerate(names):
         for key, val in VARIANTS[name].items():
+            if key == "scenario":
+                continue
             col = over.setdefault(key, np.asarray(getattr(ctrl, key)).copy())
             col[v * a.seeds:(v + 1) * a.seeds] = val
     ctrl = dataclasses.replace(ctrl, **{k: jnp.asarray(v, jnp.float32) for k, v in over.items()})
@@ -90,7 +103,8 @@ def markdown(rows, names, a, cfg, wall) -> str:
 
     nan = float("nan")
     lines = [f"`python scripts/ab_switches.py {a.config} --seeds {a.seeds} --duration {a.duration:g}"
-             + "".join(f" --set {s}" for s in a.set) + f"` ({len(rows)} walkers, {wall:.0f} s on "
+             + "".join(f" --set {s}" for s in a.set) + "".join(f' --only "{o}"' for o in a.only)
+             + f"` ({len(rows)} walkers, {wall:.0f} s on "
              f"{jax.devices()[0].device_kind}; physics step {cfg.sim.timestep * 1e3:g} ms, "
              f"{cfg.sim.iterations} solver iterations; steady window from {cfg.scenario.steady_window_start:g} s)",
              "",

@@ -5,9 +5,10 @@
 #   DL=560 bash scripts/device_issue12.sh [stage ...]
 # stages:
 #   paper2ms   configs/paper_2ms.toml (paper-faithful, 2 ms), 4096 walkers x the 200 s scenario, timed
-#   k1k2       sweeps/k1k2.toml: 16 x 16 push gains x 16 seeds = 4096 walkers x 40 s (paper.toml, 1 ms)
+#   k1k2       sweeps/k1k2.toml: 16 x 16 push gains x 16 seeds = 4096 walkers x 40 s (paper.toml, 1 ms;
+#              from standing still with the hand, as paper.toml starts since 2026-12-18)
+#   k1k2kick   the same map from the 0.69 m/s kick (the start of the earlier maps)
 #   paper1ms   configs/paper.toml (1 ms), 4096 walkers x the 200 s scenario
-#   k1k2stand  sweeps/k1k2_stand.toml: the same map from standing still
 source "$(dirname "$0")/device_prelude.sh"
 for st in ${*:-paper2ms k1k2}; do
   if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
@@ -25,10 +26,10 @@ for st in ${*:-paper2ms k1k2}; do
       timeout -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/k1k2.toml --out "$OUT/k1k2" --quiet \
         > "$OUT/k1k2.log" 2>&1
       tail -3 "$OUT/k1k2.log" | tee -a "$OUT/stages.log" ;;
-    k1k2stand)
-      timeout -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/k1k2_stand.toml --out "$OUT/k1k2_stand" --quiet \
-        > "$OUT/k1k2_stand.log" 2>&1
-      tail -3 "$OUT/k1k2_stand.log" | tee -a "$OUT/stages.log" ;;
+    k1k2kick)
+      timeout -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/k1k2.toml --base configs/paper_kick.toml \
+        --out "$OUT/k1k2_kick" --quiet > "$OUT/k1k2_kick.log" 2>&1
+      tail -3 "$OUT/k1k2_kick.log" | tee -a "$OUT/stages.log" ;;
     *) stamp "unknown stage $st" ;;
   esac
   stamp "end $st rc=$?"

@@ -81,6 +81,22 @@ def test_walker_steps_balance(recorded):
     assert s["steps"] == len(rows) and s["residual_share_max"] < 0.005
 
 
+def test_the_hands_work_is_in_the_ledger(recorded):
+    """paper.toml starts by hand (scenario.hand, let go at 3 s): the steps under it have external
+    work, those after it none, and without the recorded force the balance no longer closes."""
+    cfg, eng, frames = recorded
+    assert cfg.scenario.hand.release == 3.0
+    rows = ledger.step_ledger(frames, eng.mj_model, cfg, 0)
+    held = [r for r in rows if r["t_end"] <= cfg.scenario.hand.release - cfg.scenario.hand.fade]
+    free = [r for r in rows if r["t_start"] >= cfg.scenario.hand.release]
+    assert held and free
+    assert all(abs(r["w_external"]) > 0.05 for r in held), [r["w_external"] for r in held]
+    assert all(r["w_external"] == 0.0 for r in free)
+    blind = {k: np.zeros_like(v) if k == "ext_force" else v for k, v in frames.items()}
+    rows_blind = ledger.step_ledger(blind, eng.mj_model, cfg, 0)
+    assert max(r["residual_share"] for r in rows_blind[:len(held)]) > 0.005
+
+
 def test_ledger_refuses_what_it_cannot_balance(recorded):
     cfg, eng, frames = recorded
     sparse = {k: v[::4] for k, v in frames.items()}

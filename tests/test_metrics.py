@@ -39,7 +39,7 @@ def test_push_end_causes_and_shares_from_frames(recorded):
         assert row["ssp_heel_share"] == pytest.approx(np.sum(ssp & heel & ~toe) / n)
         assert row["ssp_toe_share"] == pytest.approx(np.sum(ssp & toe & ~heel) / n)
         assert row["ssp_flat_share"] == pytest.approx(np.sum(ssp & heel & toe) / n)
-        before = np.concatenate([[0], phase[:-1]])  # the kick start begins in SSP_HEEL (0)
+        before = np.concatenate([[0], phase[:-1]])  # before the first frame: as SSP_HEEL (the walk starts in STAND or SSP_HEEL)
         trans = np.sum((before == 0) & (phase == 1))
         steps = int(np.sum(np.diff(np.asarray(fr.step[:, w])) > 0))
         assert row["steps"] == steps

@@ -154,6 +154,22 @@ def test_the_start_push_runs_until_the_mass_centre_is_over_the_leading_heel(idx)
     assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR
 
 
+@pytest.mark.parametrize("tar0", [-0.12, -0.02])
+def test_start_push_sweep_ends_the_start_push_on_whichever_tar_event_comes_first(idx, tar0):
+    """With start_push_sweep > 0, step 0's push ends once TAR has swept that much since it began
+    (tar0 -0.12: the sweep comes first, at -0.098) or reaches start_push_tar (tar0 -0.02: the heel
+    comes first, at 0), both ending on the TAR event; later steps keep push_sweep."""
+    p = params(push_sweep=0.03, start_push_tar=0.0, start_push_sweep=0.022)
+    s = sensors(heel_force=[300.0, 50.0], toe_force=[0.0, 150.0])
+    end = min(0.0, tar0 + 0.022)
+    st = run(p, _pushing(step=0, tar0=tar0), s, 0.05, idx, tar=end - 0.002)
+    assert bool(st.pushing)
+    st = run(p, st, s, 0.06, idx, tar=end + 0.002)
+    assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR
+    # a walking push (step 3) with the same TAR keeps its own sweep (0.03)
+    assert bool(run(p, _pushing(step=3, tar0=-0.12), s, 0.05, idx, tar=-0.12 + 0.025).pushing)
+
+
 def test_push_ends_on_the_trailing_liftoff_after_min_time(idx):
     p = params(push_min_time=0.02, f_liftoff=10.0)
     unloaded = sensors(heel_force=[300.0, 0.0], toe_force=[0.0, 5.0])

@@ -53,3 +53,22 @@ def test_paper_2ms_is_the_paper_scenario_on_a_2ms_step():
     legacy = config.load(str(ROOT / "configs/paper_legacy_2ms.toml"))
     assert legacy.sim.timestep == b.sim.timestep
     assert legacy.controller.flat_foot == 1.0  # the pre-audit controller (paper_legacy.toml) on 2 ms
+
+
+def test_paper_kick_is_paper_toml_with_the_kick_start_of_before():
+    """configs/paper_kick.toml: paper.toml's walk started by the 0.69 m/s kick, no hand, the STAND
+    settings of before 2026-12-18; nothing else differs (the historical sweeps use it as base)."""
+    from mjx_walk import configio
+
+    a = configio.to_dict(config.load(str(ROOT / "configs/paper.toml")))
+    b = configio.to_dict(config.load(str(ROOT / "configs/paper_kick.toml")))
+    assert a["scenario"]["start"] == "stand" and a["scenario"]["hand"]["release"] > 0
+    assert b["scenario"]["start"] == "kick" and b["scenario"]["init_speed"] == 0.69
+    assert b["scenario"]["hand"]["release"] < 0
+    assert b["controller"]["stand_hold_kp"] == 0.0 and b["controller"]["start_push_sweep"] == 0.0
+    for part in (a, b):
+        part["scenario"].pop("hand")
+        part["scenario"].pop("start")
+        for k in ("stand_hold_kp", "start_push_sweep"):
+            part["controller"].pop(k)
+    assert a == b

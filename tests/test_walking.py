@@ -52,8 +52,8 @@ def test_rocker_offset_moves_the_heel_to_toe_roll_later():
 
 
 def test_the_push_sets_the_speed():
-    """Target 0.8 m/s, kicked at 0.69: two walkers with the eq. (3) push, two with it off (k1 = k2 =
-    f(0) = 0). Without the push the gait settles at its own speed, well below the target; with it
+    """Target 0.8 m/s, from standing (the hand lets go at 3 s): two walkers with the eq. (3) push,
+    two with it off (k1 = k2 = f(0) = 0). Without the push the gait settles at its own speed, well below the target; with it
     the per-step speed is on target. (The walker of paper_legacy.toml ran at its own ~0.84 m/s with
     f(i) = 0: the push regulated nothing.)"""
     engine.enable_compilation_cache()

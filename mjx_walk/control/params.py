@@ -85,6 +85,7 @@ class ControllerConfig:
     min_swing_time: float = 0.15  # touchdown not accepted before this, s
     start_time: float = 0.5  # standing start: the manual start command (first push) at this time, s
     start_push_tar: float = 0.0  # standing start: the first push ends when TAR over the leading heel reaches this, rad (0: the mass centre over the heel)
+    start_push_sweep: float = 0.0  # standing start: > 0 also ends the first push once TAR has risen by this since it began, as every later push ends on push_sweep, rad (0: start_push_tar alone)
     stand_com_ahead: float = 0.03  # standing on the trailing toe: the leading ankle holds the mass centre this far ahead of the leading heel, m
     stand_com_side: float = 0.0  # standing: the ankle rolls hold the mass centre this share of the way from the middle of the feet to the leading foot (0: the middle)
     stand_toe_pitch: float = 0.0  # standing start: the trailing foot stands on its toe, heel raised by this, rad (0: both soles flat, symmetric stance)

@@ -59,8 +59,11 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     in_dsp = st.phase == DSP
     pushing_now = in_dsp & st.pushing
     # Step 0 (the push out of STAND) runs until TAR reaches start_push_tar (the mass centre over
-    # the leading heel); a walking push until TAR has swept push_sweep since it began.
-    tar_end = jnp.where(st.step == 0, p.start_push_tar, st.tar_push0 + p.push_sweep)
+    # the leading heel) or, with start_push_sweep > 0, has swept that much since it began; a
+    # walking push until TAR has swept push_sweep since it began.
+    tar_start = jnp.where(p.start_push_sweep > 0, jnp.minimum(p.start_push_tar, st.tar_push0 + p.start_push_sweep),
+                          p.start_push_tar)
+    tar_end = jnp.where(st.step == 0, tar_start, st.tar_push0 + p.push_sweep)
     end_tar = tar_lead >= tar_end
     end_lift = (f_other < p.f_liftoff) & (t_in > p.push_min_time)
     end_timer = t_in > p.push_max_time

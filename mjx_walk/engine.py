@@ -398,7 +398,7 @@ class Engine:
         """One walker's control tick from the data of the previous physics step (pure).
 
         Returns ``(sensors, out, cst, v_target, ctrl, xfrc)``: the joint torques ``ctrl`` are
-        zero unless ``alive``; ``xfrc`` (nbody, 6) carries the scenario's push on the torso.
+        zero unless ``alive``; ``xfrc`` (nbody, 6) carries the scenario's push and hand (mjx_walk.hand) on the torso.
         ``mjx_walk.check`` runs this same function against MuJoCo C.
         """
         s = read_sensors(self.idx, self.mx, d)

@@ -70,6 +70,10 @@ def test_the_push_sets_the_speed():
     for r in res.rows[:2]:  # push on: within 3 % on average, no step off by more than 8 %
         assert abs(r["speed_err_mean"]) < 0.03 and r["speed_err_max"] < 0.08, r
         assert r["push_impulse_ratio"] > 0.1  # the push is really there
+        # the step-length law as the swing realizes it (docs/controller.md, "Step length"): the
+        # touchdown step is L = 0.062 + 0.28 v, measured within 1 % at 0.66-0.84 m/s; here within 5 %
+        v = 0.8 * (1.0 + r["speed_err_mean"])
+        assert abs(r["step_length_mean"] / (0.062 + 0.28 * v) - 1.0) < 0.05, (r["step_length_mean"], v)
     for r in res.rows[2:]:  # push off: the gait's own speed, at least 10 % slow
         assert r["speed_err_mean"] < -0.10, r
 

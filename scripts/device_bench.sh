@@ -22,20 +22,20 @@ for st in $stages; do
   stamp "start $st"
   case $st in
     bench)  # whole walker vs physics vs stock vs mujoco.batch at 4096, cold JIT (warm start: stage warm)
-      timeout $(tmo 300) python3 -m mjx_walk bench configs/paper.toml --walkers 4096 --steps 200 --repeats 5 \
+      timeout $(tmo 300) python3 -m mjx_walk bench configs/paper_kick.toml --walkers 4096 --steps 200 --repeats 5 \
         --cpu-peer --no-warm --json "$OUT/bench4096.json" --append "$OUT/rows.md" > "$OUT/bench4096.log" 2>&1 ;;
     variants)  # solver/engine levers as ratios to base, one process; then XLA's Triton GEMM flag
-      timeout $(tmo 330) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+      timeout $(tmo 330) python3 scripts/bench_variants.py configs/paper_kick.toml --walkers 4096 --steps 200 \
         --repeats 5 --only base,euler_nodamp,ls2,limits_legs,combo,unroll2,dt2ms \
         --json "$OUT/variants.json" > "$OUT/variants.log" 2>&1 || stamp "variants rc=$?"
-      timeout $(tmo 120) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+      timeout $(tmo 120) python3 scripts/bench_variants.py configs/paper_kick.toml --walkers 4096 --steps 200 \
         --repeats 5 --only base,combo --xla-flags=--xla_gpu_triton_gemm_any=true \
         --json "$OUT/variants_triton.json" > "$OUT/variants_triton.log" 2>&1 ;;
     big)  # large batches, whole walker + physics (the CLI turns XLA's autotuner off: it stalled
           # compiles at 32768; parameters are built on the host since the walker stalled there)
       for n in 32768 65536; do
         stamp "big $n"
-        timeout $(tmo 200) python3 -m mjx_walk bench configs/paper.toml --walkers $n --steps 50 --repeats 3 \
+        timeout $(tmo 200) python3 -m mjx_walk bench configs/paper_kick.toml --walkers $n --steps 50 --repeats 3 \
           --no-stock --no-warm --json "$OUT/bench$n.json" > "$OUT/bench$n.log" 2>&1 || stamp "big $n rc=$?"
       done ;;
     scenario)  # the paper's 200 s scenario, 4096 walkers (target <= 5 min), on the 2 ms model

@@ -21,22 +21,25 @@
 #              ($WARM_RUNS: some of first,jax_cache,exec_store,exec_cache)
 # $WALKERS_BIG (default 32768,65536): the large batch sizes of jax/warp.
 source "$(dirname "$0")/device_prelude.sh"
+# The timed rows run paper.toml's walk from the kick (paper_kick.toml: the start of every earlier
+# row in docs/benchmarks.md; paper.toml starts standing since 2026-12-18), so the ratios compare.
+BENCH_CFG=${BENCH_CFG:-configs/paper_kick.toml}
 WARP=(--set 'sim.impl="warp"')
 bench_small() {  # bench_small NAME [--set ...]: 4096 walkers, with mujoco.batch on every CPU core
   local name=$1; shift
-  timeout -s INT $(tmo 200) python3 -m mjx_walk bench configs/paper.toml "$@" --walkers 4096 --steps 200 \
+  timeout -s INT $(tmo 200) python3 -m mjx_walk bench $BENCH_CFG "$@" --walkers 4096 --steps 200 \
     --repeats 5 --cpu-peer --no-warm --json "$OUT/${name}_4096.json" > "$OUT/${name}_4096.log" 2>&1
   stamp "$name 4096 rc=$?"; grep -A3 "walkers  " "$OUT/${name}_4096.log" | tee -a "$OUT/stages.log"
 }
 bench_big() {  # bench_big NAME [--set ...]: the large batches ($WALKERS_BIG)
   local name=$1; shift
-  timeout -s INT $(tmo 300) python3 -m mjx_walk bench configs/paper.toml "$@" --walkers ${WALKERS_BIG:-32768,65536} \
+  timeout -s INT $(tmo 300) python3 -m mjx_walk bench $BENCH_CFG "$@" --walkers ${WALKERS_BIG:-32768,65536} \
     --steps 50 --repeats 3 --no-warm --json "$OUT/${name}_big.json" > "$OUT/${name}_big.log" 2>&1
   stamp "$name big rc=$?"; grep -A3 "walkers  " "$OUT/${name}_big.log" | tee -a "$OUT/stages.log"
 }
 bench_phys() {  # bench_phys NAME [--set ...]: physics alone and the stock humanoid, 8192/32768/65536
   local name=$1; shift
-  timeout -s INT $(tmo 300) python3 -m mjx_walk bench configs/paper.toml "$@" --physics-only \
+  timeout -s INT $(tmo 300) python3 -m mjx_walk bench $BENCH_CFG "$@" --physics-only \
     --walkers ${WALKERS_PHYS:-8192,32768,65536} --steps 100 --repeats 3 --no-warm \
     --json "$OUT/${name}_phys.json" > "$OUT/${name}_phys.log" 2>&1
   stamp "$name phys rc=$?"; grep -A4 "walkers  " "$OUT/${name}_phys.log" | tee -a "$OUT/stages.log"
@@ -55,10 +58,10 @@ for st in ${*:-jax}; do
     warp4096) warp_version; bench_small warp "${WARP[@]}" ;;
     warpbig) warp_version; bench_big warp "${WARP[@]}" ;;
     levers)
-      timeout -s INT $(tmo 300) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+      timeout -s INT $(tmo 300) python3 scripts/bench_variants.py $BENCH_CFG --walkers 4096 --steps 200 \
         --repeats 5 --only base,combo,unroll2 --json "$OUT/levers.json" > "$OUT/levers.log" 2>&1
       tail -6 "$OUT/levers.log" | tee -a "$OUT/stages.log"
-      timeout -s INT $(tmo 200) python3 scripts/bench_variants.py configs/paper.toml --walkers 4096 --steps 200 \
+      timeout -s INT $(tmo 200) python3 scripts/bench_variants.py $BENCH_CFG --walkers 4096 --steps 200 \
         --repeats 5 --only base,combo \
         --xla-flags="--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUSTOM_CALL,WHILE,CONDITIONAL --xla_gpu_graph_min_graph_size=1 --xla_gpu_triton_gemm_any=true" \
         --json "$OUT/levers_flags.json" > "$OUT/levers_flags.log" 2>&1

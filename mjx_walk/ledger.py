@@ -178,7 +178,8 @@ def summary(rows: list[dict]) -> dict:
     cmd = s("impulse_cmd")
     return {"steps": len(rows), "w_push": s("w_push"), "w_impact": s("w_impact"), "w_act": s("w_act"),
             "w_act_pos": s("w_act_pos"), "w_act_neg": s("w_act_neg"), "w_constraint": s("w_constraint"),
-            "w_passive": s("w_passive"), "d_energy": s("d_ke") + s("d_pe"), "residual": s("residual"),
+            "w_passive": s("w_passive"), "w_external": s("w_external"), "d_energy": s("d_ke") + s("d_pe"),
+            "residual": s("residual"),
             "residual_share_median": float(np.nanmedian(res)), "residual_share_max": float(np.nanmax(res)),
             "impulse_ratio": s("impulse") / cmd if cmd > 0 else math.nan}
 

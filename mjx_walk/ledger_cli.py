@@ -62,7 +62,8 @@ def cmd_ledger(a) -> int:
     print(f"  push work (trailing leg while pushing) {s['w_push']:9.1f} J   {s['w_push'] / s['steps']:6.2f} J/step")
     print(f"  landing loss (constraint work in LIP)  {s['w_impact']:9.1f} J   {s['w_impact'] / s['steps']:6.2f} J/step")
     print(f"  all actuators: net {s['w_act']:.1f} J (positive {s['w_act_pos']:.1f}, negative {s['w_act_neg']:.1f})")
-    print(f"  constraint (contacts, limits) {s['w_constraint']:.1f} J, passive {s['w_passive']:.1f} J")
+    ext = f", external (push, hand) {s['w_external']:.1f} J" if s["w_external"] else ""
+    print(f"  constraint (contacts, limits) {s['w_constraint']:.1f} J, passive {s['w_passive']:.1f} J{ext}")
     print(f"  change of KE + PE {s['d_energy']:.2f} J; balance residual {s['residual']:.2f} J "
           f"(per step |residual| / gross work: median {s['residual_share_median']:.2%}, "
           f"worst {s['residual_share_max']:.2%})")

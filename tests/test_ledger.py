@@ -92,6 +92,8 @@ def test_the_hands_work_is_in_the_ledger(recorded):
     assert held and free
     assert all(abs(r["w_external"]) > 0.05 for r in held), [r["w_external"] for r in held]
     assert all(r["w_external"] == 0.0 for r in free)
+    assert ledger.summary(rows)["w_external"] == pytest.approx(sum(r["w_external"] for r in rows))
+    assert ledger.summary(free)["w_external"] == 0.0
     blind = {k: np.zeros_like(v) if k == "ext_force" else v for k, v in frames.items()}
     rows_blind = ledger.step_ledger(blind, eng.mj_model, cfg, 0)
     assert max(r["residual_share"] for r in rows_blind[:len(held)]) > 0.005

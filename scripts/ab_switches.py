@@ -31,6 +31,9 @@ VARIANTS = {
     "torso lean 0.03 rad": {"torso_pitch": 0.03},
     "kick start (no hand)": {"scenario": ['scenario.start="kick"', "scenario.init_speed=0.69",
                                           "scenario.hand.release=-1.0"]},
+    # not departures: paper.toml's settings of before 2026-12-18 (evening), for the A/B that chose them
+    "roll at the vertical (rocker_offset 0)": {"rocker_offset": 0.0},
+    "rocker_offset 0, f(0) 150 N": {"rocker_offset": 0.0, "f_init": 150.0},
     "all departures": {"flat_foot": 1.0, "comp_full_waist": 1.0, "k_speed_place": 0.2, "land_from_com": 1.0,
                        "push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0,
                        "torso_pitch": 0.03},

@@ -9,6 +9,7 @@
 #              from standing still with the hand, as paper.toml starts since 2026-12-18)
 #   k1k2kick   the same map from the 0.69 m/s kick (the start of the earlier maps)
 #   paper1ms   configs/paper.toml (1 ms), 4096 walkers x the 200 s scenario
+#   ab         scripts/ab_switches.py: every variant x 16 seeds x the 200 s scenario (paper.toml)
 source "$(dirname "$0")/device_prelude.sh"
 for st in ${*:-paper2ms k1k2}; do
   if (( $(left) < 40 )); then stamp "skip $st (deadline)"; continue; fi
@@ -30,6 +31,10 @@ for st in ${*:-paper2ms k1k2}; do
       timeout -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/k1k2.toml --base configs/paper_kick.toml \
         --out "$OUT/k1k2_kick" --quiet > "$OUT/k1k2_kick.log" 2>&1
       tail -3 "$OUT/k1k2_kick.log" | tee -a "$OUT/stages.log" ;;
+    ab)
+      timeout -s INT $(tmo 560) python3 scripts/ab_switches.py configs/paper.toml --seeds 16 --duration 200 \
+        --set scenario.init_noise=0.01 --out "$OUT/ab_200s" > "$OUT/ab.log" 2>&1
+      tail -3 "$OUT/ab.log" | tee -a "$OUT/stages.log" ;;
     *) stamp "unknown stage $st" ;;
   esac
   stamp "end $st rc=$?"

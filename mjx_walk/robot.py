@@ -289,9 +289,11 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
         hinge(foot, f"{side}_ankle_roll", AXIS_ROLL, (-0.5, 0.5), p.armature_leg)
         h = p.ankle_height
         y_heel, y_toe = -p.heel_to_ankle, p.foot_length - p.heel_to_ankle
-        geom(foot, f"{side}_foot", BOX, p.foot_mass, dark,
+        # The foot's mass and inertia: a box of the Table-1 footprint. With self-collision it is
+        # drawn as what collides (below), so it is hidden then.
+        geom(foot, f"{side}_foot", BOX, p.foot_mass, [*dark[:3], 0.0] if phys.self_collision else dark,
              size=[p.foot_width / 2, p.foot_length / 2, 0.4 * h],
-             pos=[0, (y_heel + y_toe) / 2, -0.6 * h])
+             pos=[0, (y_heel + y_toe) / 2, -0.6 * h], group=3 if phys.self_collision else 0)
         r = p.contact_radius
         for line, y in zip(FOOT_SPHERE_LINES, (y_heel + r, y_toe - r)):
             for k, x in zip(FOOT_SPHERE_SIDES, (-sx, sx)):
@@ -302,12 +304,19 @@ def build_spec(p: RobotParams = RobotParams(), phys: PhysicsParams = PhysicsPara
                               solref=list(phys.contact_solref))
             foot.add_site(name=f"{side}_{line}", pos=[0, y, -h], size=[0.005, 0, 0])
         foot.add_site(name=f"{side}_sole", pos=[0, (y_heel + y_toe) / 2, -h], size=[0.005, 0, 0])
-        if phys.self_collision:  # inner-edge capsule for leg-leg contact (massless, invisible)
+        if phys.self_collision:
+            # Leg-leg contact: a capsule along the foot's inner edge (massless). The foot is drawn
+            # as that capsule plus a box from the capsule's axis to the outer edge, so what one
+            # sees of the inner side is what collides: two feet drawn apart are apart.
             rc = 0.4 * h
             xin = -sx * (p.foot_width / 2 - rc)
             foot.add_geom(name=f"{side}_foot_col", type=CAP, size=[rc, 0, 0], mass=0.0,
                           fromto=[xin, y_heel + rc, -0.6 * h, xin, y_toe - rc, -0.6 * h],
-                          contype=0, conaffinity=0, group=3, rgba=[0.9, 0.4, 0.2, 0.0])
+                          contype=0, conaffinity=0, rgba=dark)
+            xout = sx * p.foot_width / 2
+            geom(foot, f"{side}_foot_vis", BOX, 0.0, dark,
+                 size=[abs(xout - xin) / 2, p.foot_length / 2, 0.4 * h],
+                 pos=[(xout + xin) / 2, (y_heel + y_toe) / 2, -0.6 * h])
     if phys.self_collision:
         for g1, g2 in SELF_COLLISION_PAIRS:
             spec.add_pair(name=f"{g1}--{g2}", geomname1=g1, geomname2=g2, condim=1,

@@ -236,11 +236,12 @@ def log_scene(rec, xy_min, xy_max, grid: float = 0.5) -> None:
 def log_robot(rec, mj_model, root: str) -> list[str]:
     """The robot's geoms as static primitives under ``root/bodies/<body>/<geom>``; returns body paths.
 
-    The world body (id 0) and planes are left out (the floor is logged once by :func:`log_scene`).
+    The world body (id 0), planes (the floor is logged once by :func:`log_scene`) and fully
+    transparent geoms (rgba alpha 0: hidden, as MuJoCo's renderer hides them) are left out.
     """
     names = body_names(mj_model)
     for p in geom_primitives(mj_model):
-        if p["body"] == 0 or p["kind"] == "plane":
+        if p["body"] == 0 or p["kind"] == "plane" or p["rgba"][3] == 0:
             continue
         _log_primitive(rec, f"{root}/bodies/{names[p['body']]}/{p['name']}", p)
     return [f"{root}/bodies/{n}" for n in names[1:]]

@@ -34,6 +34,7 @@ VARIANTS = {
     # not departures: paper.toml's settings of before 2026-12-18 (evening), for the A/B that chose them
     "roll at the vertical (rocker_offset 0)": {"rocker_offset": 0.0},
     "rocker_offset 0, f(0) 150 N": {"rocker_offset": 0.0, "f_init": 150.0},
+    "arms 0.5 x 40 N m/rad, step_width 0.03 (legs touch)": {"arm_swing": 0.5, "kp_arm": 40.0, "step_width": 0.03},
     "all departures": {"flat_foot": 1.0, "comp_full_waist": 1.0, "k_speed_place": 0.2, "land_from_com": 1.0,
                        "push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0,
                        "torso_pitch": 0.03},

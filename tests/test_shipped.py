@@ -66,12 +66,13 @@ def test_paper_kick_is_paper_toml_with_the_kick_start_of_before():
     assert b["scenario"]["start"] == "kick" and b["scenario"]["init_speed"] == 0.69
     assert b["scenario"]["hand"]["release"] < 0
     assert b["controller"]["stand_hold_kp"] == 0.0 and b["controller"]["start_push_sweep"] == 0.0
-    # the kick start's foot and f(0) of before 2026-12-18: the roll at the vertical, 150 N
-    assert b["controller"]["rocker_offset"] == 0.0 and b["controller"]["f_init"] == 150.0
-    assert a["controller"]["rocker_offset"] == 0.04 and a["controller"]["f_init"] == 60.0
+    # the kick start's foot, f(0), arms and landing width of before 2026-12-18
+    old = {"rocker_offset": 0.0, "f_init": 150.0, "arm_swing": 0.5, "kp_arm": 40.0, "step_width": 0.03}
+    new = {"rocker_offset": 0.04, "f_init": 60.0, "arm_swing": 1.5, "kp_arm": 120.0, "step_width": 0.055}
+    assert {k: b["controller"][k] for k in old} == old and {k: a["controller"][k] for k in new} == new
     for part in (a, b):
         part["scenario"].pop("hand")
         part["scenario"].pop("start")
-        for k in ("stand_hold_kp", "start_push_sweep", "rocker_offset", "f_init"):
+        for k in ("stand_hold_kp", "start_push_sweep", *old):
             part["controller"].pop(k)
     assert a == b

@@ -140,9 +140,14 @@ def test_entity_paths(rrd, run):
     for b in names[1:]:
         assert f"/walkers/0/bodies/{b}" in ents
         assert schema.column_for(f"/walkers/0/bodies/{b}", "Transform3D:translation") is not None
+    hidden = 0
     for p in viz.geom_primitives(m):
         if p["body"]:
-            assert f"/walkers/0/bodies/{names[p['body']]}/{p['name']}" in ents
+            logged = f"/walkers/0/bodies/{names[p['body']]}/{p['name']}" in ents
+            assert logged == (p["rgba"][3] > 0), p["name"]  # transparent geoms are not drawn
+            hidden += p["rgba"][3] == 0
+    # with self-collision the feet are drawn as what collides (the mass boxes are hidden)
+    assert hidden == 2 and "/walkers/0/bodies/left_foot/left_foot_col" in ents
     assert "/walkers/0/bodies/torso/head" in ents and "/floor" in ents
     lines = summary.splitlines()
     assert any(ln.startswith("/walkers/0/bodies/pelvis/pelvis ") and "static=True" in ln

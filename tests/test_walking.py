@@ -26,16 +26,21 @@ def test_paper_faithful_gait_is_the_papers_cycle():
         assert not r["fell"] and not r["diverged"], r
         assert r["steps"] >= 9
         assert r["push_end_timer"] == 0 and r["pushes"] >= 9  # every push ended by a sensor event
-        # heel, then toe (measured 0.11-0.17 / 0.77-0.84 / 0.04 in these 5 s; the flat foot of
+        # heel, then toe (rocker_offset 0.04 ramped in over the first 6 steps: measured
+        # 0.34-0.35 / 0.62 / 0.025 in these 5 s; 0.35 / 0.60 / 0.03 over the 200 s; the flat foot of
         # paper_legacy.toml: about 0.01 / 0.01 / 0.98)
-        assert r["ssp_heel_share"] > 0.08 and r["ssp_toe_share"] > 0.5 and r["ssp_flat_share"] < 0.08, r
+        assert r["ssp_heel_share"] > 0.2 and r["ssp_toe_share"] > 0.45 and r["ssp_flat_share"] < 0.08, r
         assert 0.8 <= r["heel_toe_per_step"] <= 1.2  # one transition a step (+1: the start)
+        # the legs pass each other clear (leg-leg pairs' smallest distance; measured +28 ... +30 mm)
+        assert r["leg_gap_min"] > 0.0, r
 
 
 def test_rocker_offset_moves_the_heel_to_toe_roll_later():
-    """controller.rocker_offset (0.04 rad, ramped in over 6 steps): the heel carries the foot alone
-    for more of the single support than at 0 (measured over these 5 s: 0.29-0.31 against
-    0.11-0.17; 0.35 against 0.18 over the 200 s scenario, docs/results.md)."""
+    """controller.rocker_offset (0.04 rad in paper.toml, ramped in over 6 steps): the heel carries
+    the foot alone for more of the single support than at 0, where the roll comes as the leg
+    passes the vertical (measured over these 5 s with paper.toml's arms and step width:
+    0.34-0.35 against 0.21-0.22; 0.35 against 0.18 over the 200 s scenario with those of
+    2026-12-18, docs/results.md)."""
     engine.enable_compilation_cache()
     cfg = config.load("configs/paper.toml", [
         "scenario.walkers=4", "scenario.duration=5.0", "scenario.init_noise=0.01", "scenario.seed=100"])
@@ -47,19 +52,21 @@ def test_rocker_offset_moves_the_heel_to_toe_roll_later():
         assert not r["fell"], r
     h0 = max(r["ssp_heel_share"] for r in res.rows[:2])
     h1 = min(r["ssp_heel_share"] for r in res.rows[2:])
-    assert h0 < 0.2 and h1 > 0.25, (h0, h1)
+    assert h0 < 0.25 and h1 > 0.3 and h1 > h0 + 0.1, (h0, h1)
     assert all(r["ssp_flat_share"] < 0.06 for r in res.rows[2:])
 
 
 def test_the_push_sets_the_speed():
     """Target 0.8 m/s, from standing (the hand lets go at 3 s): two walkers with the eq. (3) push,
     two with it off (k1 = k2 = f(0) = 0). Without the push the gait settles at its own speed, well below the target; with it
-    the per-step speed is on target. (The walker of paper_legacy.toml ran at its own ~0.84 m/s with
+    the per-step speed is on target (over 12-20 s: measured mean -0.2 %, worst step 4.5 %, law
+    ratio 0.986; off: 34 % slow; eq. (3) from f(0) = 60 N winds up over the first ~10 s, so the
+    window starts at 12 s: over 6-12 s the worst step was 7.6-8.5 %). (The walker of paper_legacy.toml ran at its own ~0.84 m/s with
     f(i) = 0: the push regulated nothing.)"""
     engine.enable_compilation_cache()
     cfg = config.load("configs/paper.toml", [
-        "scenario.walkers=4", "scenario.duration=12.0", "scenario.init_noise=0.01", "scenario.seed=100",
-        "scenario.speed_profile=[[0.0, 0.8]]", "scenario.steady_start=6.0"])
+        "scenario.walkers=4", "scenario.duration=20.0", "scenario.init_noise=0.01", "scenario.seed=100",
+        "scenario.speed_profile=[[0.0, 0.8]]", "scenario.steady_start=12.0"])
     eng = engine.Engine(cfg)
     params = eng.batch_params(cfg)
     on = jnp.asarray([1.0, 1.0, 0.0, 0.0], jnp.float32)  # walkers 2, 3: no push
@@ -67,6 +74,7 @@ def test_the_push_sets_the_speed():
     res = eng.run(params.replace(ctrl=ctrl), cfg.scenario.duration)
     for r in res.rows:
         assert not r["fell"] and r["steady_steps"] >= 10, r
+        assert r["leg_gap_min"] > 0.0, r  # the legs pass clear at 0.8 m/s too (measured +7 ... +28 mm)
     for r in res.rows[:2]:  # push on: within 3 % on average, no step off by more than 8 %
         assert abs(r["speed_err_mean"]) < 0.03 and r["speed_err_max"] < 0.08, r
         assert r["push_impulse_ratio"] > 0.1  # the push is really there

@@ -15,6 +15,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+# Fresh processes with 4 virtual devices, each compiling its own programs: ~4.5 min on a cold
+# 2-core CPU, so behind the slow marker (CI's second step).
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 N_DEV = 4
 # As tests/test_sweep.py and the conftest engine: built-in defaults, 0.3 s, a batch of 4.

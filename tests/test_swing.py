@@ -65,6 +65,10 @@ def test_step_length_and_landing_tar():
     assert float(swing.step_length(10.0, 0.1, 0.2)) == pytest.approx(0.8)  # clipped to reach
     assert float(swing.step_length(-1.0, 0.1, 0.2)) == pytest.approx(0.05)
     assert float(swing.landing_tar(0.4, 1.0)) == pytest.approx(np.arctan2(0.2, 1.0))
+    # the law's ceiling step_length_max: the law below it, the ceiling above (v where they meet: 0.5)
+    capped = np.array([float(swing.step_length(x, 0.1, 0.2, 0.2)) for x in v])
+    np.testing.assert_allclose(capped, np.minimum(lengths, 0.2), atol=1e-6)
+    assert capped[v < 0.5].max() < 0.2 and np.all(capped[v > 0.5] == pytest.approx(0.2))
 
 
 def test_swing_progress_and_target():

@@ -286,7 +286,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     """One control tick of the paper's controller (pure)."""
     # Swing phase from TAR for the touchdown test, before the phase update.
     lead = st.stance
-    length = swing.step_length(st.v_avg, p.step_length0, p.step_length_gain)
+    length = swing.step_length(st.v_avg, p.step_length0, p.step_length_gain, p.step_length_max)
     tar_land = swing.landing_tar(length, s.torso_com[2] - s.heel_pos[lead][2])
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
     s_swing = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)

@@ -47,6 +47,7 @@ class ControllerConfig:
     swing_height: float = 0.06  # foot clearance at mid swing, m
     step_length0: float = 0.065  # step length at zero speed, m (short steps: less impact loss, short SSP)
     step_length_gain: float = 0.16  # extra step length per m/s of average speed, s
+    step_length_max: float = 0.8  # ceiling of the step-length law, m
     k_speed_place: float = 0.0  # switch (not the paper's): landing shift per m/s of speed above target, a second speed loop, s (0: off)
     land_from_com: float = 0.0  # switch (not the paper's): > 0.5 lands half a step ahead of the mass centre instead of one step ahead of the stance ankle
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad

@@ -16,9 +16,9 @@ def tar(torso_com, heel):
     return jnp.arctan2(d[1], d[2])
 
 
-def step_length(v_avg, l0, gain):
-    """Step length from the average speed, predetermined linear law L = l0 + gain * v (m)."""
-    return jnp.clip(l0 + gain * v_avg, 0.05, 0.8)
+def step_length(v_avg, l0, gain, l_max=0.8):
+    """Step length from the average speed, predetermined linear law L = l0 + gain * v within [0.05, l_max] (m)."""
+    return jnp.clip(l0 + gain * v_avg, 0.05, jnp.maximum(l_max, 0.05))
 
 
 def landing_tar(length, height):

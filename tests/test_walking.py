@@ -86,6 +86,34 @@ def test_the_push_sets_the_speed():
         assert r["speed_err_mean"] < -0.10, r
 
 
+def test_the_steeper_step_length_law_brakes_the_walk_at_low_speed():
+    """Target 0.45 m/s from standing (the hand lets go at 3 s): two walkers with paper.toml's step-length
+    law (L = 0.065 + 0.16 v) and two with configs/range.toml's (0.065 + 0.3 v, at most 0.24 m). With
+    the flat law each step comes faster than the last once the hand is gone (f(i) reaches 0 and the
+    0.15-0.19 m steps cannot catch the body; measured: falls at 4.4-4.7 s); the steeper law
+    lengthens the steps as the walker speeds up and it walks at the target (docs/results.md,
+    "Speed range from standing": 3/3 seeds at 0.4 and 0.5 m/s over 60 s, worst step <= 3.4 %)."""
+    engine.enable_compilation_cache()
+    cfg = config.load("configs/paper.toml", [
+        "scenario.walkers=4", "scenario.duration=9.0", "scenario.init_noise=0.01", "scenario.seed=100",
+        "scenario.speed_profile=[[0.0, 0.45]]", "scenario.steady_start=6.0"])
+    rng = config.load("configs/range.toml", []).controller
+    assert (rng.step_length_gain, rng.step_length_max) == (0.3, 0.24)
+    eng = engine.Engine(cfg)
+    params = eng.batch_params(cfg)
+    steep = np.array([0.0, 0.0, 1.0, 1.0], np.float32)
+    ctrl = dataclasses.replace(
+        params.ctrl,
+        step_length_gain=jnp.asarray(np.where(steep > 0, rng.step_length_gain, cfg.controller.step_length_gain), jnp.float32),
+        step_length_max=jnp.asarray(np.where(steep > 0, rng.step_length_max, cfg.controller.step_length_max), jnp.float32))
+    res = eng.run(params.replace(ctrl=ctrl), cfg.scenario.duration)
+    for r in res.rows[:2]:  # paper.toml's law: ran away (fell, or far too fast)
+        assert r["fell"] or r["speed_err_mean"] > 0.2, r
+    for r in res.rows[2:]:
+        assert not r["fell"] and r["steady_steps"] >= 5, r
+        assert abs(r["speed_err_mean"]) < 0.05 and r["speed_err_max"] < 0.15, r
+
+
 @pytest.mark.slow
 def test_legacy_controller_walks_10s_without_a_fall():
     engine.enable_compilation_cache()

@@ -88,7 +88,7 @@ def test_the_push_sets_the_speed():
 
 def test_the_steeper_step_length_law_brakes_the_walk_at_low_speed():
     """Target 0.45 m/s from standing (the hand lets go at 3 s): two walkers with paper.toml's step-length
-    law (L = 0.065 + 0.16 v) and two with configs/range.toml's (0.065 + 0.3 v, at most 0.24 m). With
+    law (L = 0.065 + 0.16 v) and two with configs/range.toml's (0.065 + 0.3 v, at most 0.20 m). With
     the flat law each step comes faster than the last once the hand is gone (f(i) reaches 0 and the
     0.15-0.19 m steps cannot catch the body; measured: falls at 4.4-4.7 s); the steeper law
     lengthens the steps as the walker speeds up and it walks at the target (docs/results.md,
@@ -98,7 +98,7 @@ def test_the_steeper_step_length_law_brakes_the_walk_at_low_speed():
         "scenario.walkers=4", "scenario.duration=9.0", "scenario.init_noise=0.01", "scenario.seed=100",
         "scenario.speed_profile=[[0.0, 0.45]]", "scenario.steady_start=6.0"])
     rng = config.load("configs/range.toml", []).controller
-    assert (rng.step_length_gain, rng.step_length_max) == (0.3, 0.24)
+    assert (rng.step_length_gain, rng.step_length_max) == (0.3, 0.2)
     eng = engine.Engine(cfg)
     params = eng.batch_params(cfg)
     steep = np.array([0.0, 0.0, 1.0, 1.0], np.float32)

@@ -122,6 +122,8 @@ class ControllerConfig:
                              f"[-0.15, 0.15] m, got {self.stand_shift_side}, {self.stand_shift_ahead}")
         if self.stand_shift_time <= 0.0:
             raise ValueError(f"stand_shift_time must be > 0 s, got {self.stand_shift_time}")
+        if self.step_length_max < 0.05:
+            raise ValueError(f"step_length_max must be >= 0.05 m (the law's floor), got {self.step_length_max}")
         if self.f_liftoff >= self.f_contact:
             raise ValueError("f_liftoff must be below f_contact (hysteresis)")
 

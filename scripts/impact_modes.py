@@ -10,6 +10,7 @@ each impact mode). Written for the 0.5 ms convergence offset (docs/results.md).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 
 import numpy as np
@@ -36,8 +37,6 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     zs = [np.load(os.path.join(r, "trajectory.npz")) for r in a.runs]
-    import json
-
     steps_ms = [json.load(open(os.path.join(r, "metrics.json")))["config"]["sim"]["timestep"] * 1e3 for r in a.runs]
     labels = [f"physics step {ms:g} ms" for ms in steps_ms]
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))

@@ -48,6 +48,7 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--only", action="append", default=[], help="run only these variants (repeatable)")
+    ap.add_argument("--progress", action="store_true", help="a line per simulated second (wall time)")
     ap.add_argument("--out", required=True, help="output prefix: PREFIX.csv and PREFIX.md")
     a = ap.parse_args(argv)
 
@@ -83,7 +84,17 @@ def main(argv=None) -> int:
     ctrl = dataclasses.replace(ctrl, **{k: jnp.asarray(v, jnp.float32) for k, v in over.items()})
     params = params.replace(ctrl=ctrl, seed=jnp.asarray(seeds))
     t0 = time.perf_counter()
-    res = eng.run(params, a.duration)
+    progress = None
+    if a.progress:
+        progress = lambda t, T, w: print(f"[ab] {t:.0f}/{T:.0f} s simulated, {w:.0f} s wall", flush=True)
+    cut = None
+    try:
+        res = eng.run(params, a.duration, progress=progress)
+    except engine.Interrupted as e:  # SIGINT (a deadline's `timeout -s INT`): the table so far, marked
+        if e.result is None:
+            raise
+        res, cut = e.result, e.result.ticks * cfg.sim.control_dt
+        print(f"[ab] interrupted at {cut:.0f} s of {a.duration:g} s: writing the walkers so far", flush=True)
     wall = time.perf_counter() - t0
     rows = []
     for i, r in enumerate(res.rows):
@@ -94,7 +105,7 @@ def main(argv=None) -> int:
         w.writeheader()
         w.writerows(rows)
     os.replace(a.out + ".csv.tmp", a.out + ".csv")
-    table = markdown(rows, names, a, cfg, wall)
+    table = markdown(rows, names, a, cfg, wall, cut)
     with open(a.out + ".md.tmp", "w") as f:
         f.write(table)
     os.replace(a.out + ".md.tmp", a.out + ".md")
@@ -102,7 +113,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def markdown(rows, names, a, cfg, wall) -> str:
+def markdown(rows, names, a, cfg, wall, cut=None) -> str:
     import jax
 
     nan = float("nan")
@@ -111,7 +122,7 @@ def markdown(rows, names, a, cfg, wall) -> str:
              + f"` ({len(rows)} walkers, {wall:.0f} s on "
              f"{jax.devices()[0].device_kind}; physics step {cfg.sim.timestep * 1e3:g} ms, "
              f"{cfg.sim.iterations} solver iterations; steady window from {cfg.scenario.steady_window_start:g} s)",
-             "",
+             "" if cut is None else f"\n**Cut off at {cut:.0f} s of {a.duration:g} s** (the metrics cover 0-{cut:.0f} s).\n",
              "| variant | standing | falls at (s) | worst step % (max over standing) | RMS % (mean) | "
              "push dir. err. ° | unloaded ms (longest) | timer share | heel / toe / flat in SSP |",
              "|---|---|---|---|---|---|---|---|---|"]

@@ -5,6 +5,7 @@
 #   DL=560 bash scripts/device_issue12.sh [stage ...]
 # stages:
 #   paper2ms   configs/paper_2ms.toml (paper-faithful, 2 ms), 4096 walkers x the 200 s scenario, timed
+#   fast2ms    configs/paper_2ms_fast.toml (the same + the solver levers), the same run, timed
 #   k1k2       sweeps/k1k2.toml: 16 x 16 push gains x 16 seeds = 4096 walkers x 40 s (paper.toml, 1 ms;
 #              from standing still with the hand, as paper.toml starts since 2026-12-18)
 #   k1k2kick   the same map from the 0.69 m/s kick (the start of the earlier maps)
@@ -19,6 +20,10 @@ for st in ${*:-paper2ms k1k2}; do
       timeout -s INT $(tmo 480) python3 -m mjx_walk run configs/paper_2ms.toml --walkers 4096 \
         --set scenario.init_noise=0.01 --quiet --out "$OUT/paper2ms_4096" > "$OUT/paper2ms_4096.log" 2>&1
       tail -4 "$OUT/paper2ms_4096.log" | tee -a "$OUT/stages.log" ;;
+    fast2ms)
+      timeout -s INT $(tmo 480) python3 -m mjx_walk run configs/paper_2ms_fast.toml --walkers 4096 \
+        --set scenario.init_noise=0.01 --quiet --out "$OUT/fast2ms_4096" > "$OUT/fast2ms_4096.log" 2>&1
+      tail -4 "$OUT/fast2ms_4096.log" | tee -a "$OUT/stages.log" ;;
     paper1ms)
       timeout -s INT $(tmo 560) python3 -m mjx_walk run configs/paper.toml --walkers 4096 \
         --set scenario.init_noise=0.01 --quiet --out "$OUT/paper1ms_4096" > "$OUT/paper1ms_4096.log" 2>&1
@@ -33,7 +38,7 @@ for st in ${*:-paper2ms k1k2}; do
       tail -3 "$OUT/k1k2_kick.log" | tee -a "$OUT/stages.log" ;;
     ab)
       timeout -s INT $(tmo 560) python3 scripts/ab_switches.py configs/paper.toml --seeds 16 --duration 200 \
-        --set scenario.init_noise=0.01 --out "$OUT/ab_200s" > "$OUT/ab.log" 2>&1
+        --set scenario.init_noise=0.01 --progress --out "$OUT/ab_200s" > "$OUT/ab.log" 2>&1
       tail -3 "$OUT/ab.log" | tee -a "$OUT/stages.log" ;;
     *) stamp "unknown stage $st" ;;
   esac

@@ -48,6 +48,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--only", action="append", default=[], help="run only these variants (repeatable)")
+    ap.add_argument("--no-pad", action="store_true",
+                    help="run the batch as it is (default: padded to a power of two, which on a CPU costs time)")
     ap.add_argument("--progress", action="store_true", help="a line per simulated second (wall time)")
     ap.add_argument("--out", required=True, help="output prefix: PREFIX.csv and PREFIX.md")
     a = ap.parse_args(argv)
@@ -89,7 +91,7 @@ def main(argv=None) -> int:
         progress = lambda t, T, w: print(f"[ab] {t:.0f}/{T:.0f} s simulated, {w:.0f} s wall", flush=True)
     cut = None
     try:
-        res = eng.run(params, a.duration, progress=progress)
+        res = eng.run(params, a.duration, progress=progress, pad=not a.no_pad)
     except engine.Interrupted as e:  # SIGINT (a deadline's `timeout -s INT`): the table so far, marked
         if e.result is None:
             raise

@@ -29,6 +29,10 @@ VARIANTS = {
     "land_from_com": {"land_from_com": 1.0},
     "push on a 0.12 s clock": {"push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0},
     "torso lean 0.03 rad": {"torso_pitch": 0.03},
+    "push_lead_force=75 N": {"push_lead_force": 75.0},       # configs/fast.toml's value
+    "k_yaw_slip=1": {"k_yaw_slip": 1.0},                    # yaw torque capped at the whole friction couple
+    "k_yaw_swing=1": {"k_yaw_swing": 1.0},                  # configs/fast.toml's value
+    "k_cop_cp=0.5": {"k_cop_cp": 0.5},                      # COP moved half the capture point's offset
     "kick start (no hand)": {"scenario": ['scenario.start="kick"', "scenario.init_speed=0.69",
                                           "scenario.hand.release=-1.0"]},
     # not departures: paper.toml's settings of before 2026-12-18 (evening), for the A/B that chose them
@@ -37,7 +41,8 @@ VARIANTS = {
     "arms 0.5 x 40 N m/rad, step_width 0.03 (legs touch)": {"arm_swing": 0.5, "kp_arm": 40.0, "step_width": 0.03},
     "all departures": {"flat_foot": 1.0, "comp_full_waist": 1.0, "k_speed_place": 0.2, "land_from_com": 1.0,
                        "push_sweep": 1.0, "push_max_time": 0.12, "push_min_time": 10.0,
-                       "torso_pitch": 0.03},
+                       "torso_pitch": 0.03, "push_lead_force": 75.0, "k_yaw_slip": 1.0, "k_yaw_swing": 1.0,
+                       "k_cop_cp": 0.5},
 }
 
 

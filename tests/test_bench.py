@@ -34,3 +34,18 @@ def test_rows_go_at_the_end_of_the_table():
     assert out == "# B\n\n| date | card | x |\n|---|---|---|\n| d1 | c | 1 |\n| d2 | c | 2 |\n\ntext after\n"
     assert insert_rows("no table\n", "| r |") == "no table\n| r |\n"
     assert insert_rows("", "| r |") == "| r |\n"
+
+
+def test_importing_the_package_starts_no_jax_backend():
+    """The warm start's parts (bench.warm_start_seconds) put the backend's start in engine_s, not
+    import_s: no module of the package may create a device array at import time."""
+    import subprocess
+    import sys
+
+    code = ("import jax._src.xla_bridge as xb\n"
+            "import mjx_walk.cli, mjx_walk.config, mjx_walk.engine, mjx_walk.sweep, mjx_walk.tune, "
+            "mjx_walk.bench, mjx_walk.control.controller\n"
+            "print(sorted(getattr(xb, '_backends', {'?': 0})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout

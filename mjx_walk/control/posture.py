@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from mjx_walk.control.frames import G, angle_axis_error_world, axes_inverse_map
 
-GRAVITY = jnp.array([0.0, 0.0, -G])  # g in the PCS, m/s^2
+# g in the PCS, m/s^2 (a NumPy constant: a jnp array here would start a JAX backend at import time,
+# which put the GPU's start into the warm start's import_s, docs/benchmarks.md)
+GRAVITY = np.array([0.0, 0.0, -G], np.float32)
 
 
 def tracking_torque(r_actual, r_desired, omega, kp, kd):

@@ -112,7 +112,7 @@ def main(argv=None) -> int:
         w.writeheader()
         w.writerows(rows)
     os.replace(a.out + ".csv.tmp", a.out + ".csv")
-    table = markdown(rows, names, a, cfg, wall, cut)
+    table = markdown(rows, names, header(a, cfg, wall, len(rows), cut))
     with open(a.out + ".md.tmp", "w") as f:
         f.write(table)
     os.replace(a.out + ".md.tmp", a.out + ".md")
@@ -120,30 +120,42 @@ def main(argv=None) -> int:
     return 0
 
 
-def markdown(rows, names, a, cfg, wall, cut=None) -> str:
+def header(a, cfg, wall, n_rows, cut=None) -> list[str]:
+    """The command line and the run's settings, the lines above the table."""
     import jax
 
+    return [f"`python scripts/ab_switches.py {a.config} --seeds {a.seeds} --duration {a.duration:g}"
+            + "".join(f" --set {s}" for s in a.set) + "".join(f' --only "{o}"' for o in a.only)
+            + (" --no-pad" if getattr(a, "no_pad", False) else "")
+            + f"` ({n_rows} walkers, {wall:.0f} s on "
+            f"{jax.devices()[0].device_kind}; physics step {cfg.sim.timestep * 1e3:g} ms, "
+            f"{cfg.sim.iterations} solver iterations; steady window from {cfg.scenario.steady_window_start:g} s)",
+            "" if cut is None else f"\n**Cut off at {cut:.0f} s of {a.duration:g} s** (the metrics cover 0-{cut:.0f} s).\n"]
+
+
+def markdown(rows, names, head: list[str]) -> str:
+    """One table row per variant; batch figures over every walker (errors over the standing ones)."""
     nan = float("nan")
-    lines = [f"`python scripts/ab_switches.py {a.config} --seeds {a.seeds} --duration {a.duration:g}"
-             + "".join(f" --set {s}" for s in a.set) + "".join(f' --only "{o}"' for o in a.only)
-             + f"` ({len(rows)} walkers, {wall:.0f} s on "
-             f"{jax.devices()[0].device_kind}; physics step {cfg.sim.timestep * 1e3:g} ms, "
-             f"{cfg.sim.iterations} solver iterations; steady window from {cfg.scenario.steady_window_start:g} s)",
-             "" if cut is None else f"\n**Cut off at {cut:.0f} s of {a.duration:g} s** (the metrics cover 0-{cut:.0f} s).\n",
+    lines = list(head) + [
              "| variant | standing | falls at (s) | worst step % (max over standing) | RMS % (mean) | "
-             "push dir. err. ° | unloaded ms (longest) | timer share | heel / toe / flat in SSP |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "push dir. err. ° | unloaded ms (longest) | timer share | heel / toe / flat in SSP | "
+             "legs apart, mm (min) | 1 s band, m/s | impulse share |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in names:
         rs = [r for r in rows if r["variant"] == name]
         up = [r for r in rs if not r["fell"]]
         f = lambda k, rr=up: np.nanmean([r[k] for r in rr]) if rr else nan
+        lo = lambda k: np.nanmin([r[k] for r in up]) if up else nan  # over the standing walkers
+        hi = lambda k: np.nanmax([r[k] for r in up]) if up else nan
         worst = np.nanmax([r["speed_err_max"] for r in up]) if up else nan
         falls = sorted(round(r["t_fall"], 1) for r in rs if r["fell"])
         lines.append(
             f"| {name} | {len(up)}/{len(rs)} | {', '.join(map(str, falls[:6])) + (' ...' if len(falls) > 6 else '') or '-'} "
             f"| {worst * 100:.1f} | {f('speed_err_rms') * 100:.2f} | {f('push_dir_err_mean_deg'):.1f} "
             f"| {f('unload_longest_s') * 1e3:.0f} | {f('push_timer_share', rs):.2f} "
-            f"| {f('ssp_heel_share', rs):.2f} / {f('ssp_toe_share', rs):.2f} / {f('ssp_flat_share', rs):.2f} |")
+            f"| {f('ssp_heel_share', rs):.2f} / {f('ssp_toe_share', rs):.2f} / {f('ssp_flat_share', rs):.2f} "
+            + (f"| {lo('leg_gap_min') * 1e3:+.1f} | {lo('speed_1s_min'):.3f}-{hi('speed_1s_max'):.3f} "
+               f"| {f('push_impulse_ratio'):.2f} |" if up else "| - | - | - |"))
     return "\n".join(lines) + "\n"
 
 

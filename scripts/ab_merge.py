@@ -3,7 +3,8 @@ example variants split over commands, or fallers screened over a shorter run) in
 
     python scripts/ab_merge.py --out docs/results/ab_departures_200s A.csv B.csv ...
 
-Each input's own Markdown (A.md beside A.csv) supplies its command line, listed above the table.
+Each input's own Markdown (A.md beside A.csv) supplies its command line, listed above the table;
+rows come in the order of ab_switches' VARIANTS.
 A variant in several inputs takes its rows from the last of them, and the table says so (for a
 variant whose definition changed between runs).
 """
@@ -53,6 +54,8 @@ def main(argv=None) -> int:
         md = os.path.splitext(path)[0] + ".md"
         heads.append(f"{os.path.basename(path)}: " + (open(md).read().split("\n", 1)[0] if os.path.exists(md) else ""))
     # the table of ab_switches, one section per input's command line above it
+    order = list(ab_switches.VARIANTS)  # the table in the order of ab_switches' variants
+    names.sort(key=lambda n: order.index(n) if n in order else len(order))
     text = ab_switches.markdown(rows, names, ["Merged from:", ""] + [f"- {h}" for h in heads]
                                 + ([""] + [f"- {n}" for n in notes] if notes else []) + [""])
     fields = list(rows[0])

@@ -56,6 +56,21 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     write_atomic(path, lambda f: f.write(text), binary=False)
 
 
+def write_csv_atomic(path: str | os.PathLike, rows: list[dict]) -> None:
+    """Rows of one shape as a CSV file with a header, atomically; NaN is written as an empty field."""
+    import csv
+
+    if not rows:
+        raise ValueError(f"{path}: no rows to write")
+
+    def write(f):
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows({k: ("" if isinstance(v, float) and v != v else v) for k, v in r.items()} for r in rows)
+
+    write_atomic(path, write, binary=False)
+
+
 def json_safe(v):
     """``v`` with NaN and infinities as ``None`` (standard JSON: null) and numpy scalars as Python."""
     if isinstance(v, dict):

@@ -16,7 +16,7 @@ import csv
 import os
 import sys
 
-import numpy as np
+from mjx_walk import atomic
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import ab_switches  # noqa: E402
@@ -58,15 +58,9 @@ def main(argv=None) -> int:
     names.sort(key=lambda n: order.index(n) if n in order else len(order))
     text = ab_switches.markdown(rows, names, ["Merged from:", ""] + [f"- {h}" for h in heads]
                                 + ([""] + [f"- {n}" for n in notes] if notes else []) + [""])
-    fields = list(rows[0])
-    with open(a.out + ".csv.tmp", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
-        w.writerows({k: ("" if isinstance(v, float) and np.isnan(v) else v) for k, v in r.items()} for r in rows)
-    os.replace(a.out + ".csv.tmp", a.out + ".csv")
-    with open(a.out + ".md.tmp", "w") as f:
-        f.write(text)
-    os.replace(a.out + ".md.tmp", a.out + ".md")
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)) or ".", exist_ok=True)
+    atomic.write_csv_atomic(a.out + ".csv", rows)
+    atomic.write_text_atomic(a.out + ".md", text)
     print(text)
     return 0
 

@@ -12,7 +12,6 @@ error columns are over the standing walkers, and the table says how many that is
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import os
 import sys
@@ -59,7 +58,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="output prefix: PREFIX.csv and PREFIX.md")
     a = ap.parse_args(argv)
 
-    from mjx_walk import cli, config, engine
+    from mjx_walk import atomic, cli, config, engine
 
     cli.xla_gpu_defaults()
     names = [n for n in VARIANTS if not a.only or n in a.only]
@@ -107,15 +106,9 @@ def main(argv=None) -> int:
     for i, r in enumerate(res.rows):
         rows.append({"variant": names[i // a.seeds], "seed": int(seeds[i]), **r})
     os.makedirs(os.path.dirname(os.path.abspath(a.out)) or ".", exist_ok=True)
-    with open(a.out + ".csv.tmp", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(a.out + ".csv.tmp", a.out + ".csv")
+    atomic.write_csv_atomic(a.out + ".csv", rows)
     table = markdown(rows, names, header(a, cfg, wall, len(rows), cut))
-    with open(a.out + ".md.tmp", "w") as f:
-        f.write(table)
-    os.replace(a.out + ".md.tmp", a.out + ".md")
+    atomic.write_text_atomic(a.out + ".md", table)
     print(table)
     return 0
 

@@ -13,7 +13,6 @@ counted in "standing").
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 import sys
@@ -39,7 +38,7 @@ def main(argv=None) -> int:
         except ValueError:
             ap.error(f"--combo {c!r}: expected STEP_MS:ITERATIONS, e.g. 0.5:2")
 
-    from mjx_walk import config, engine, runtime
+    from mjx_walk import atomic, config, engine, runtime
 
     runtime.xla_gpu_defaults()
     engine.enable_compilation_cache()
@@ -86,14 +85,8 @@ def main(argv=None) -> int:
                      f"{s['impulse_ratio']:.2f} | {s['wall_s']:.0f} |")
     table = "\n".join(lines) + "\n"
     os.makedirs(os.path.dirname(os.path.abspath(a.out)) or ".", exist_ok=True)
-    with open(a.out + ".csv.tmp", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(a.out + ".csv.tmp", a.out + ".csv")
-    with open(a.out + ".md.tmp", "w") as f:
-        f.write(table)
-    os.replace(a.out + ".md.tmp", a.out + ".md")
+    atomic.write_csv_atomic(a.out + ".csv", rows)
+    atomic.write_text_atomic(a.out + ".md", table)
     print(table)
     return 0
 

@@ -36,3 +36,22 @@ def test_the_temp_file_is_hidden_until_the_rename(tmp_path):
     assert len(seen) == 1 and seen[0].startswith(".t.txt.") and seen[0].endswith(".tmp")
     atomic.write_json_atomic(p, {"v": float("nan"), "k": (1, 2)})
     assert json.loads(p.read_text()) == {"v": None, "k": [1, 2]}
+
+
+def test_write_csv_atomic_round_trips_through_the_csv_module(tmp_path):
+    """Rows come back from csv.DictReader as written (NaN as an empty field), no temp file is
+    left beside the table, and an empty table is refused rather than written headerless."""
+    import csv
+    import math
+
+    rows = [{"variant": "paper (base)", "fell": False, "speed_err_max": 0.0125, "t_fall": math.nan},
+            {"variant": "flat, foot", "fell": True, "speed_err_max": math.nan, "t_fall": 7.4}]
+    path = tmp_path / "ab.csv"
+    atomic.write_csv_atomic(path, rows)
+    with open(path, newline="") as f:
+        back = list(csv.DictReader(f))
+    assert back == [{"variant": "paper (base)", "fell": "False", "speed_err_max": "0.0125", "t_fall": ""},
+                    {"variant": "flat, foot", "fell": "True", "speed_err_max": "", "t_fall": "7.4"}]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ab.csv"]
+    with pytest.raises(ValueError, match="no rows"):
+        atomic.write_csv_atomic(tmp_path / "empty.csv", [])

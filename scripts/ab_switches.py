@@ -57,6 +57,9 @@ def main(argv=None) -> int:
     ap.add_argument("--progress", action="store_true", help="a line per simulated second (wall time)")
     ap.add_argument("--out", required=True, help="output prefix: PREFIX.csv and PREFIX.md")
     a = ap.parse_args(argv)
+    unknown = [o for o in a.only if o not in VARIANTS]
+    if unknown:
+        ap.error(f"unknown variant(s) {unknown}; the variants are: " + ", ".join(repr(v) for v in VARIANTS))
 
     from mjx_walk import atomic, cli, config, engine
 

@@ -27,10 +27,12 @@ def _value(v: str):
         return v == "True"
     if v == "":
         return float("nan")
-    try:
-        return float(v)
-    except ValueError:
-        return v
+    for kind in (int, float):  # integers (seed, walker, steps) stay integers in the merged CSV
+        try:
+            return kind(v)
+        except ValueError:
+            pass
+    return v
 
 
 def main(argv=None) -> int:

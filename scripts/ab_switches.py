@@ -122,7 +122,7 @@ def header(a, cfg, wall, n_rows, cut=None) -> list[str]:
 
     return [f"`python scripts/ab_switches.py {a.config} --seeds {a.seeds} --duration {a.duration:g}"
             + "".join(f" --set {s}" for s in a.set) + "".join(f' --only "{o}"' for o in a.only)
-            + (" --no-pad" if getattr(a, "no_pad", False) else "")
+            + (" --no-pad" if a.no_pad else "")
             + f"` ({n_rows} walkers, {wall:.0f} s on "
             f"{jax.devices()[0].device_kind}; physics step {cfg.sim.timestep * 1e3:g} ms, "
             f"{cfg.sim.iterations} solver iterations; steady window from {cfg.scenario.steady_window_start:g} s)",

@@ -38,7 +38,12 @@ class SimConfig(PhysicsParams):
     there once) plus the control period and the engine's own settings."""
 
     control_dt: float = 0.001  # control period, s (paper's planner: 1 kHz)
-    scan_unroll: int = 1  # lax.scan unroll of bench's physics-only loop (the engine's tick loop has a dynamic trip count)
+    scan_unroll: int = 1  # lax.scan unroll of the tick loop's fixed-length inner scan (and bench's physics loop)
+    # Shape of one chunk of the tick loop: "scan" = one lax.scan of CHUNK_TICKS ticks (the tick
+    # is compiled once); "scan_peel" = a scan of CHUNK_TICKS - 1 ticks then one more tick (compiled
+    # twice, measured faster on XLA:CPU); "auto" = scan_peel on a CPU, scan elsewhere.
+    # Speed and compile time only: the trajectory is the same (tests/test_engine.py).
+    tick_loop: Literal["auto", "scan", "scan_peel"] = "auto"
     # Per-walker robot and ground variations (scenario.variation: friction, masses, slope) in the
     # compiled program; off, the program is the one without them (a sweep or tune that varies
     # scenario.variation.* turns it on by itself).

@@ -223,6 +223,14 @@ WARP_CONTACTS_PER_WALKER = 24
 WARP_NJMAX = 160
 
 
+def resolve_tick_loop(setting: str, platform: str | None = None) -> str:
+    """``sim.tick_loop``: "auto" is "scan_peel" on a CPU (measured faster on XLA:CPU), else "scan"."""
+    if setting != "auto":
+        return setting
+    platform = platform or jax.local_devices()[0].platform
+    return "scan_peel" if platform == "cpu" else "scan"
+
+
 def require_warp() -> None:
     """Refuse sim.impl = "warp" with the install line when MJX cannot import warp-lang."""
     from mujoco.mjx import warp as mjxw
@@ -278,6 +286,7 @@ class Engine:
         self.idx: RobotIndex = build_index(self.mj_model, self.impl)
         self.ctrl_dt = cfg.sim.control_dt
         self.substeps = cfg.sim.substeps
+        self.tick_loop = resolve_tick_loop(cfg.sim.tick_loop)
         self.segment_ticks = CHUNK_TICKS * max(1, int(round(SEGMENT_S / self.ctrl_dt / CHUNK_TICKS)))
         self.planar = cfg.sim.planar
         self.variations = cfg.sim.variations
@@ -525,11 +534,15 @@ class Engine:
         prec = self.cfg.sim.matmul_precision
         k = CHUNK_TICKS
 
+        peel = self.tick_loop == "scan_peel"  # k - 1 scanned ticks and one more (docs/benchmarks.md)
+        unroll = self.cfg.sim.scan_unroll
+
         def segment(params, ws, n_chunks, n_end, decim):
             if record == 0:
-                def chunk(i, w):  # k - 1 scanned ticks and one more: faster on XLA:CPU than k scanned (docs/benchmarks.md)
-                    w = jax.lax.scan(lambda w, _: (tick_b(params, w, n_end)[0], None), w, None, length=k - 1)[0]
-                    return tick_b(params, w, n_end)[0]
+                def chunk(i, w):
+                    step = lambda w, _: (tick_b(params, w, n_end)[0], None)
+                    w = jax.lax.scan(step, w, None, length=k - peel, unroll=unroll)[0]
+                    return tick_b(params, w, n_end)[0] if peel else w
 
                 with jax.default_matmul_precision(prec):  # every dot of the rollout, at trace time
                     ws = jax.lax.fori_loop(0, n_chunks, chunk, ws)
@@ -547,9 +560,9 @@ class Engine:
                 j = j + (ws.tick[0] % decim == 0).astype(jnp.int32)  # keep this slot on frame ticks
                 return (ws, buf, j), None
 
-            def chunk(i, carry):  # k - 1 scanned ticks and one more: measured faster on XLA:CPU
-                carry = jax.lax.scan(tick_rec, carry, None, length=k - 1)[0]
-                return tick_rec(carry, None)[0]
+            def chunk(i, carry):
+                carry = jax.lax.scan(tick_rec, carry, None, length=k - peel, unroll=unroll)[0]
+                return tick_rec(carry, None)[0] if peel else carry
 
             with jax.default_matmul_precision(prec):
                 ws, buf, _ = jax.lax.fori_loop(0, n_chunks, chunk, (ws, buf0, jnp.int32(0)))

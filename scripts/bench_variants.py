@@ -20,6 +20,10 @@ VARIANTS = {
     "euler_nodamp": ["sim.integrator=\"euler\"", "sim.eulerdamp=false"],  # one factorisation fewer
     "ls2": ["sim.ls_iterations=2"],
     "unroll2": ["sim.scan_unroll=2"],
+    # the tick loop's chunk shape (same trajectory, test_engine.py): 99 scanned ticks + 1, or 100
+    "peel": ["sim.tick_loop=\"scan_peel\""],
+    "scan": ["sim.tick_loop=\"scan\""],
+    "scan_unroll2": ["sim.tick_loop=\"scan\"", "sim.scan_unroll=2"],
     "ctrl2ms": ["sim.control_dt=0.002"],  # controller at 500 Hz, 2 physics steps per tick
     "limits_legs": ["sim.joint_limits=\"legs\""],  # 53 -> 38 constraint rows
     "dt2ms": ["sim.timestep=0.002", "sim.control_dt=0.002"],  # half the steps per simulated second

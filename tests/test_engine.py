@@ -77,9 +77,39 @@ def test_speed_profile_interpolation():
 
 
 def test_scan_unroll_is_validated():
-    """sim.scan_unroll (bench's physics-only loop; the engine's loop has a traced trip count)."""
+    """sim.scan_unroll (the tick loop's inner scan and bench's physics-only loop)."""
     with pytest.raises(Exception, match="scan_unroll"):
         config.load(None, ["sim.scan_unroll=0"])
+    with pytest.raises(Exception, match="tick_loop"):
+        config.load(None, ['sim.tick_loop="unrolled"'])
+
+
+def test_tick_loop_auto_is_peeled_on_cpu_only():
+    from mjx_walk.engine import resolve_tick_loop
+
+    assert resolve_tick_loop("auto", "cpu") == "scan_peel"
+    assert resolve_tick_loop("auto", "gpu") == "scan"
+    assert resolve_tick_loop("scan_peel", "gpu") == "scan_peel"
+    assert resolve_tick_loop("scan", "cpu") == "scan"
+
+
+@pytest.mark.slow
+def test_tick_loop_shape_changes_speed_not_results(engine, small_cfg):
+    """One scan of 100 ticks, unrolled by 2, steps the walkers as the peeled 99 + 1 loop does."""
+    from mjx_walk import engine as engine_mod
+
+    assert engine.tick_loop == "scan_peel"  # the session engine, on this CPU
+    p = engine.batch_params(small_cfg, 3)
+    ref = engine.run(p, 0.25, record=2, record_hz=100.0)
+    cfg = config.load(None, ["scenario.walkers=3", "scenario.duration=0.3", "scenario.init_noise=0.02",
+                             'sim.tick_loop="scan"', "sim.scan_unroll=2"])
+    eng = engine_mod.Engine(cfg)
+    assert eng.tick_loop == "scan"
+    res = eng.run(eng.batch_params(cfg, 3), 0.25, record=2, record_hz=100.0)
+    # 250 ticks: two whole chunks and a part one (the ticks past the end step, metrics frozen)
+    np.testing.assert_array_equal(np.asarray(res.state.data.qpos), np.asarray(ref.state.data.qpos))
+    np.testing.assert_array_equal(res.frames.qpos, ref.frames.qpos)
+    assert [r["distance"] for r in res.rows] == [r["distance"] for r in ref.rows]
 
 
 def test_duration_is_data_and_batches_are_padded(engine, small_cfg):

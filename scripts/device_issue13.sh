@@ -9,6 +9,7 @@
 #                by SIGINT after TUNE_S seconds (default 400; the finished generations are kept)
 #   range        sweeps/speed_range.toml for paper.toml and (--base) configs/tuned.toml
 #   push         sweeps/push.toml, the same two
+#   pushphase    sweeps/push_phase.toml (pushes at 8 phases of a stride, 4 directions), the same two
 #   robust       sweeps/robust_*.toml (friction, masses, leg length, slope), the same two
 #   kvf          sweeps/kvf_speed.toml
 # configs/tuned.toml: taken from $OUT/tune_speed/tuned.toml when the tune ran in this call, else
@@ -32,8 +33,8 @@ for st in ${*:-tune range}; do
         > "$OUT/tune_speed.log" 2>&1
       tail -25 "$OUT/tune_speed.log" | tee -a "$OUT/stages.log"
       use_tuned "$OUT/tune_speed/tuned.toml" ;;
-    range|push|robust)
-      case $st in range) specs=speed_range ;; push) specs=push ;;
+    range|push|pushphase|robust)
+      case $st in range) specs=speed_range ;; push) specs=push ;; pushphase) specs=push_phase ;;
         robust) specs="robust_friction robust_torso_mass robust_leg_mass robust_leg_length robust_slope" ;; esac
       for s in $specs; do
         for which in paper tuned; do

@@ -3,6 +3,11 @@ print what the gait does tick by tick: phase shares, single-support heel/toe/fla
 windows (duration, TAR at start and end, end cause), step length against the law, speed band.
 
     python scripts/gait_trace.py RUN_DIR [--walker 0] [--from 10] [--steps 8]
+    python scripts/gait_trace.py RUN_DIR --pairs      # which leg pairs overlap, when in the gait
+
+``--pairs`` rebuilds the run's MjModel from its metrics.json (config and overrides) and measures
+every leg-leg contact pair at the recorded poses with MuJoCo's own ``mj_geomDistance``, so the
+engine's ``leg_gap`` is checked against MuJoCo, pair by pair.
 """
 
 from __future__ import annotations
@@ -25,9 +30,13 @@ def main() -> None:
     ap.add_argument("--f-on", type=float, default=10.0, help="a contact point is loaded above this, N")
     ap.add_argument("--dump", nargs=3, type=float, metavar=("T0", "T1", "EVERY"),
                     help="print one line every EVERY s between T0 and T1 instead of the summary")
+    ap.add_argument("--pairs", action="store_true",
+                    help="which leg-leg pairs overlap (MuJoCo's mj_geomDistance at the recorded poses)")
     a = ap.parse_args()
     if a.dump:
         return dump(np.load(os.path.join(a.run_dir, "trajectory.npz")), a.walker, *a.dump)
+    if a.pairs:
+        return pairs_report(a.run_dir, a.walker, a.t0)
     z = np.load(os.path.join(a.run_dir, "trajectory.npz"))
     w = a.walker
     t = z["t"][:, w]
@@ -98,6 +107,51 @@ def dump(z, w, t0, t1, every):
               f"{z['v_torso'][i, w]:+.3f}  {z['torso_com'][i, w, 2]:.3f}  {pitch:+.3f}  "
               f"{int(z['push_cause'][i, w]) if 'push_cause' in z.files else -1}   {z['out.swing_s'][i, w]:.2f}  "
               f"{z['torso_com'][i, w, 0]:+.3f}  {np.arcsin(np.clip(2 * (q[0] * q[2] - q[3] * q[1]), -1, 1)):+.3f}")
+
+
+def leg_pair_distances(m, d, qpos, dmax=0.2):
+    """Signed distance of each of the model's contact pairs (the leg-leg pairs) at ``qpos``, m
+    (< 0: overlap), from MuJoCo's ``mj_geomDistance`` after ``mj_kinematics``; ``dmax`` caps it."""
+    import mujoco
+
+    d.qpos[:] = qpos
+    mujoco.mj_kinematics(m, d)
+    return np.array([mujoco.mj_geomDistance(m, d, m.pair_geom1[i], m.pair_geom2[i], dmax, None)
+                     for i in range(m.npair)])
+
+
+def pairs_report(run_dir, w, t0):
+    """Per leg pair: ticks overlapping (after ``t0``), the phases and swing phase s they fall in."""
+    import json
+
+    import mujoco
+
+    from mjx_walk import config, robot
+
+    meta = json.load(open(os.path.join(run_dir, "metrics.json")))
+    cfg = config.load(meta["config_path"], meta["overrides"])
+    m = robot.build_model(cfg.robot, cfg.sim.physics())
+    if m.npair == 0:
+        print("the model has no leg-leg pairs (sim.self_collision = false)")
+        return
+    d = mujoco.MjData(m)
+    z = np.load(os.path.join(run_dir, "trajectory.npz"))
+    t = z["t"][:, w]
+    idx = np.flatnonzero(t >= t0)
+    dist = np.array([leg_pair_distances(m, d, z["qpos"][i, w]) for i in idx])
+    name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+    print(f"{len(idx)} frames from t = {t0:.2f} s; engine leg_gap min {np.min(z['leg_gap'][idx, w]) * 1e3:+.1f} mm, "
+          f"MuJoCo min over the pairs {dist.min() * 1e3:+.1f} mm")
+    for k in range(m.npair):
+        neg = dist[:, k] < 0
+        line = f"  {name(m.pair_geom1[k])} - {name(m.pair_geom2[k])}: min {dist[:, k].min() * 1e3:+6.1f} mm, {neg.sum()} frames overlap"
+        if neg.any():
+            ph = z["phase"][idx[neg], w].astype(int)
+            shares = ", ".join(f"{PHASES[j] if j < len(PHASES) else 'stand'} {np.mean(ph == j) * 100:.0f} %"
+                               for j in np.unique(ph))
+            s = z["out.swing_s"][idx[neg], w]
+            line += f" ({shares}; swing s {s.min():.2f}-{s.max():.2f})"
+        print(line)
 
 
 def _movavg(v, dt, window=1.0):

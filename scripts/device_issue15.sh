@@ -8,12 +8,16 @@
 #   jax        the JAX backend at 4096 (with mujoco.batch on every CPU core) and 32768,65536
 #              (jax4096, jaxbig: one of the two; jaxphys: physics alone + stock at 8k/32k/65k)
 #   warp       the same on MuJoCo Warp (sim.impl = "warp"; warp4096, warpbig, warpphys)
-# The Warp wheel in three calls (WHL=.whl-bench: the wheels less pyarrow, 21 MiB, beside part 1):
+# The Warp wheel in three calls (WHL=.whl-bench: the wheels less pyarrow, 18-21 MiB, beside part 1;
+# made here by `mkdir -p .whl-bench && cp .whl/*.whl .whl-bench/ && rm .whl-bench/pyarrow-*`):
 #   bash scripts/warp_wheel_parts.sh split WHEEL 36      (here: parts of 36, 53, 53 MiB)
 #   carry [".whl-bench", ".warp/p1"]: bash scripts/warp_wheel_parts.sh stash 1 && WHL=.whl-bench ... jax4096
 #   carry [".warp/p2"]: bash scripts/warp_wheel_parts.sh stash 2
-#   carry [".warp/p3"]: bash scripts/warp_wheel_parts.sh stash 3 && bash scripts/warp_wheel_parts.sh install \
-#                       && WHL=.whl-bench ... warp jaxbig
+#   carry [".warp/p3"] (alone: with .whl-bench it is over the 64 MiB a call carries; .whl-bench stays on
+#   the machine from the first call): bash scripts/warp_wheel_parts.sh stash 3 && \
+#                       bash scripts/warp_wheel_parts.sh install && WHL=.whl-bench ... warp jaxbig
+# Done so on 2026-12-20 (H200): warpphys with WALKERS_PHYS=8192, then 32768,65536, then warpbig with
+# WALKERS_BIG=32768 (docs/benchmarks.md, "MuJoCo Warp on the GPU").
 #   levers     scripts/bench_variants.py: base, the stacked levers (combo), unroll 2/4, at 4096;
 #              then base and combo with XLA command buffers and Triton GEMM
 #   scenario   the paper's 200 s scenario, 4096 walkers, on Warp ($SCEN_SETS adds --set's)

@@ -71,6 +71,15 @@ def write_csv_atomic(path: str | os.PathLike, rows: list[dict]) -> None:
     write_atomic(path, write, binary=False)
 
 
+def write_table_atomic(stem: str | os.PathLike, rows: list[dict], markdown: str) -> None:
+    """A result table as ``STEM.csv`` (the rows) and ``STEM.md`` (its Markdown), each atomically;
+    the folder is made if missing."""
+    stem = os.fspath(stem)
+    os.makedirs(os.path.dirname(os.path.abspath(stem)) or ".", exist_ok=True)
+    write_csv_atomic(stem + ".csv", rows)
+    write_text_atomic(stem + ".md", markdown)
+
+
 def json_safe(v):
     """``v`` with NaN and infinities as ``None`` (standard JSON: null) and numpy scalars as Python."""
     if isinstance(v, dict):

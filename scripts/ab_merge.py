@@ -60,9 +60,7 @@ def main(argv=None) -> int:
     names.sort(key=lambda n: order.index(n) if n in order else len(order))
     text = ab_switches.markdown(rows, names, ["Merged from:", ""] + [f"- {h}" for h in heads]
                                 + ([""] + [f"- {n}" for n in notes] if notes else []) + [""])
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)) or ".", exist_ok=True)
-    atomic.write_csv_atomic(a.out + ".csv", rows)
-    atomic.write_text_atomic(a.out + ".md", text)
+    atomic.write_table_atomic(a.out, rows, text)
     print(text)
     return 0
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
 import sys
 import time
 
@@ -108,10 +107,8 @@ def main(argv=None) -> int:
     rows = []
     for i, r in enumerate(res.rows):
         rows.append({"variant": names[i // a.seeds], "seed": int(seeds[i]), **r})
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)) or ".", exist_ok=True)
-    atomic.write_csv_atomic(a.out + ".csv", rows)
     table = markdown(rows, names, header(a, cfg, wall, len(rows), cut))
-    atomic.write_text_atomic(a.out + ".md", table)
+    atomic.write_table_atomic(a.out, rows, table)
     print(table)
     return 0
 

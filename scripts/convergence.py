@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 
@@ -84,9 +83,7 @@ def main(argv=None) -> int:
                      f"{s['mean_err'] * 100:+.2f} | {s['step_length']:.3f} | {s['cot']:.3f} | "
                      f"{s['impulse_ratio']:.2f} | {s['wall_s']:.0f} |")
     table = "\n".join(lines) + "\n"
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)) or ".", exist_ok=True)
-    atomic.write_csv_atomic(a.out + ".csv", rows)
-    atomic.write_text_atomic(a.out + ".md", table)
+    atomic.write_table_atomic(a.out, rows, table)
     print(table)
     return 0
 

@@ -55,3 +55,15 @@ def test_write_csv_atomic_round_trips_through_the_csv_module(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ab.csv"]
     with pytest.raises(ValueError, match="no rows"):
         atomic.write_csv_atomic(tmp_path / "empty.csv", [])
+
+
+def test_write_table_atomic_makes_the_folder_and_both_files(tmp_path):
+    """STEM.csv holds the rows (read back by csv.DictReader), STEM.md the text; no temp files."""
+    import csv
+
+    stem = tmp_path / "new" / "ab_200s"
+    atomic.write_table_atomic(stem, [{"variant": "paper", "fell": 0}], "| variant |\n")
+    with open(str(stem) + ".csv", newline="") as f:
+        assert list(csv.DictReader(f)) == [{"variant": "paper", "fell": "0"}]
+    assert open(str(stem) + ".md").read() == "| variant |\n"
+    assert sorted(p.name for p in (tmp_path / "new").iterdir()) == ["ab_200s.csv", "ab_200s.md"]

@@ -23,6 +23,10 @@ def register(sub) -> None:
                     "up (mjx_walk/tune/, docs/tune.md).")
     t.add_argument("spec", help="tune spec (TOML)")
     t.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value for every case, over the spec's base and "
+                        "[settings], e.g. --set sim.impl=\"warp\" (repeatable; a --resume must "
+                        "repeat them: they are part of the tune's digest)")
     t.add_argument("--resume", action="store_true", help="continue the tune already in DIR")
     t.add_argument("--generations", type=inputs.count(1), metavar="G",
                    help="stop after generation G in all (default: the spec's); a later --resume "
@@ -81,12 +85,18 @@ def _plot(out, name: str) -> dict:
     rdir = sweep.RunDir(out, tune.MANIFEST, tune.TuneError, "tune")
     man = rdir.read_manifest() if rdir.has_manifest() else {}
     if hist:
-        plot_history(hist, Path(out) / "objective.png", f"mjx-walk tune {name}", man.get("baseline"))
+        try:
+            plot_history(hist, Path(out) / "objective.png", f"mjx-walk tune {name}", man.get("baseline"))
+        except ImportError as e:  # a GPU host without matplotlib: the tune itself is complete
+            print(f"mjx-walk tune: objective.png not drawn ({e}); history.csv holds its numbers",
+                  file=sys.stderr)
     return man
 
 
 def _resume_cmd(a) -> str:
     cmd = ["mjx-walk", "tune", a.spec, "--out", a.out, "--resume"]
+    for kv in a.set:
+        cmd += ["--set", kv]
     if a.generations is not None:
         cmd += ["--generations", str(a.generations)]
     if a.devices is not None:
@@ -101,7 +111,7 @@ def cmd_tune(a) -> int:
     from mjx_walk import tune
 
     try:
-        spec = tune.load_tune_spec(a.spec)
+        spec = tune.load_tune_spec(a.spec, a.set)
     except tune.TuneSpecError as e:
         print(f"mjx-walk tune: spec error: {e}", file=sys.stderr)
         return 2

@@ -30,9 +30,10 @@ source "$(dirname "$0")/device_prelude.sh"
 BENCH_CFG=${BENCH_CFG:-configs/paper_kick.toml}
 WARP=(--set 'sim.impl="warp"')
 bench_small() {  # bench_small NAME [--set ...]: 4096 walkers, with mujoco.batch on every CPU core
-  local name=$1; shift
+  local name=$1; shift          # (CPU_PEER=0: without it, when an earlier stage of the call timed it)
+  local peer=--cpu-peer; [[ ${CPU_PEER:-1} == 0 ]] && peer=
   timeout -s INT $(tmo 200) python3 -m mjx_walk bench $BENCH_CFG "$@" --walkers 4096 --steps 200 \
-    --repeats 5 --cpu-peer --no-warm --json "$OUT/${name}_4096.json" > "$OUT/${name}_4096.log" 2>&1
+    --repeats 5 $peer --no-warm --json "$OUT/${name}_4096.json" > "$OUT/${name}_4096.log" 2>&1
   stamp "$name 4096 rc=$?"; grep -A3 "walkers  " "$OUT/${name}_4096.log" | tee -a "$OUT/stages.log"
 }
 bench_big() {  # bench_big NAME [--set ...]: the large batches ($WALKERS_BIG)

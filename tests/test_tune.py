@@ -322,3 +322,55 @@ def test_ctrl_c_draws_the_objective_of_the_finished_generations(tmp_path, monkey
     err = capsys.readouterr().err
     assert "interrupted" in err and "objective.png drawn" in err and "--resume" in err
     assert (out / "objective.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_set_overrides_reach_every_case_and_the_digest(tmp_path, capsys):
+    """``--set`` lands in the base config (so in every case's config and in the digest a resume
+    compares); a misspelt key is refused naming it."""
+    plain, warp = spec(), parse_tune_spec(CPU, overrides=("sim.impl=warp", "controller.k2=7.5"))
+    assert plain.base.sim.impl != "warp" and warp.base.sim.impl == "warp"
+    assert all(c.cfg.sim.impl == "warp" and c.cfg.controller.k2 == 7.5 for c in warp.cases)
+    assert warp.overrides == ("sim.impl=warp", "controller.k2=7.5")
+    assert warp.digest() != plain.digest()
+    assert parse_tune_spec(CPU, overrides=("sim.impl=warp", "controller.k2=7.5")).digest() == warp.digest()
+    with pytest.raises(TuneSpecError, match="--set.*sim.imp'.*did you mean 'sim.impl'"):
+        parse_tune_spec(CPU, overrides=("sim.imp=warp",))
+    p = tmp_path / "t.toml"
+    p.write_text(CPU)
+    assert cli.main(["tune", str(p), "--out", str(tmp_path / "o"), "--dry-run",
+                     "--set", "sim.imp=1"]) == 2
+    assert "did you mean 'sim.impl'" in capsys.readouterr().err
+
+
+def test_resume_command_repeats_the_set_overrides(tmp_path):
+    import argparse
+
+    from mjx_walk import tune_cli
+
+    a = argparse.Namespace(spec="t.toml", out="o", generations=None, devices=None,
+                           set=['sim.impl="warp"'])
+    assert tune_cli._resume_cmd(a) == "mjx-walk tune t.toml --out o --resume --set 'sim.impl=\"warp\"'"
+
+
+def test_no_matplotlib_leaves_the_tune_and_says_why(tmp_path, monkeypatch, capsys):
+    """On a host without matplotlib (the GPU machine) the finished tune is kept; the plot is skipped
+    with a note instead of a traceback."""
+    import builtins
+    import shutil
+    from pathlib import Path
+
+    from mjx_walk import tune_cli
+
+    hist = Path(__file__).resolve().parents[1] / "docs" / "results" / "tune_robust_cpu_history.csv"
+    shutil.copy(hist, tmp_path / "history.csv")
+    real_import = builtins.__import__
+
+    def no_mpl(name, *args, **kw):
+        if name == "matplotlib" or name.startswith("matplotlib."):
+            raise ImportError("No module named 'matplotlib'")
+        return real_import(name, *args, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", no_mpl)
+    tune_cli._plot(tmp_path, "cpu")
+    assert "objective.png not drawn" in capsys.readouterr().err
+    assert not (tmp_path / "objective.png").exists()

@@ -355,22 +355,24 @@ def spec_header(raw: dict, opts: dict, path: str | None, default_name: str, erro
     return title, description, base_path, settings
 
 
-def load_base(base_path: str | None, settings: dict, base_dir=None, variations: bool = False) -> Config:
-    """A spec's base config with its ``[settings]`` (dotted names, derived ones included) and no
-    recording; ``variations`` (or a ``scenario.variation`` setting) turns ``sim.variations`` on.
-    Raises :class:`SpecError` naming the base and the setting."""
+def load_base(base_path: str | None, settings: dict, base_dir=None, variations: bool = False,
+              overrides=()) -> Config:
+    """A spec's base config with its ``[settings]`` (dotted names, derived ones included), then the
+    command line's ``KEY=VALUE`` ``overrides`` (``--set``), and no recording; ``variations`` (or a
+    ``scenario.variation`` setting) turns ``sim.variations`` on. Raises :class:`SpecError` naming
+    the base and the setting."""
     settings = flatten(settings)
     if (variations or uses_variations(settings)) and "sim.variations" not in settings:
         settings = {"sim.variations": True, **settings}
     real = {k: v for k, v in settings.items() if k not in PSEUDO}
     derived = {k: v for k, v in settings.items() if k in PSEUDO}
     try:
-        base = configio.load_config(Config, base_path, base_dir=base_dir, values=real)
+        base = configio.load_config(Config, base_path, tuple(overrides), base_dir=base_dir, values=real)
         if derived:
             base = apply_values(base, derived)
     except configio.ConfigError as e:
         what = f"base config {base_path!r}" if base_path else "base config"
-        raise SpecError(f"{what} with [settings]: {e}") from None
+        raise SpecError(f"{what} with [settings]{' and --set' if overrides else ''}: {e}") from None
     return configio.replace_path(base, "output.record", 0)
 
 

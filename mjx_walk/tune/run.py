@@ -345,6 +345,7 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
         else:
             man = {"format": FORMAT, "name": spec.name, "description": spec.description,
                    "digest": digest, "spec": spec.text, "base_path": spec.base_path,
+                   "overrides": list(spec.overrides),
                    "gains": [dataclasses.asdict(g) for g in spec.gains],
                    "cases": [{"name": c.name, "seeds": c.seeds, "set": c.settings,
                               "random": {k: list(v) for k, v in c.random.items()}} for c in spec.cases],

@@ -99,6 +99,7 @@ class TuneSpec:
     baseline: bool
     weights: dict
     text: str  # the spec's TOML text (its digest identifies the tune)
+    overrides: tuple = ()  # the command line's --set KEY=VALUE texts (in the base config)
 
     @property
     def walkers_per_candidate(self) -> int:
@@ -223,8 +224,10 @@ def _case(i: int, raw: Any, base: Config) -> Case:
 
 
 def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
-                    path: str | None = None) -> TuneSpec:
-    """Parse and validate a tune spec (raises :class:`TuneSpecError` naming the key)."""
+                    path: str | None = None, overrides=()) -> TuneSpec:
+    """Parse and validate a tune spec (raises :class:`TuneSpecError` naming the key);
+    ``overrides``: ``KEY=VALUE`` texts (``--set``) applied over the base and ``[settings]``, for
+    every case (e.g. ``sim.impl="warp"``); they enter the base config, hence the digest."""
     where0 = path or "tune spec"
     try:
         raw = tomllib.loads(text)
@@ -255,7 +258,8 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
                   for t in ("set", "random") if isinstance(c.get(t), dict)
                   for k in sweep.flatten(c[t])]
     try:
-        base = sweep.load_base(base_path, settings, base_dir, variations=sweep.uses_variations(case_names))
+        base = sweep.load_base(base_path, settings, base_dir, variations=sweep.uses_variations(case_names),
+                               overrides=overrides)
     except sweep.SpecError as e:
         raise TuneSpecError(str(e)) from None
     abs_base = None
@@ -284,7 +288,7 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     spec = TuneSpec(name=title, description=desc, base=base, base_path=abs_base, gains=gains,
                     cases=cases, seed=seed, population=pop, generations=gens, sigma=sigma,
                     resample=resample, box_penalty=box_penalty, baseline=baseline, weights=weights,
-                    text=text)
+                    text=text, overrides=tuple(overrides))
     if spec.batch > MAX_TUNE_WALKERS:
         raise TuneSpecError(f"population {pop} x {spec.walkers_per_candidate} walkers per candidate "
                             f"= {spec.batch} walkers a generation; at most {MAX_TUNE_WALKERS}")
@@ -294,8 +298,9 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     return spec
 
 
-def load_tune_spec(path: str | os.PathLike) -> TuneSpec:
-    """Read and parse a tune spec file (base config relative to the file's folder)."""
+def load_tune_spec(path: str | os.PathLike, overrides=()) -> TuneSpec:
+    """Read and parse a tune spec file (base config relative to the file's folder), with
+    ``--set`` ``overrides``."""
     p = Path(path)
     try:
         text = p.read_text()
@@ -307,6 +312,6 @@ def load_tune_spec(path: str | os.PathLike) -> TuneSpec:
         raise TuneSpecError(f"{p}: not UTF-8 text") from None
     except OSError as e:
         raise TuneSpecError(f"{p}: cannot read: {e.strerror or e}") from None
-    return parse_tune_spec(text, base_dir=p.parent, path=str(p))
+    return parse_tune_spec(text, base_dir=p.parent, path=str(p), overrides=overrides)
 
 

@@ -59,8 +59,14 @@ def plot_history(hist: list[dict], path: str | os.PathLike, title: str = "",
         ax.axhline(baseline["objective_draw0"], color="tab:green", lw=1.0,
                    label="start gains (generation 0's draw)")
     ax.axhline(J_FALL, color="tab:red", lw=0.8, ls=":")
-    ax.text(g[0] if g else 0, J_FALL * 0.8, "above the dotted line: a walker fell", color="tab:red", fontsize=8)
+    # the note sits on the line, inside the axes (x in axes fraction, y in data): whether every
+    # candidate fell (all above J_FALL) or none did, it never pushes the axes out of the figure
+    ax.annotate("above the dotted line: a walker fell", xy=(0.01, J_FALL),
+                xycoords=("axes fraction", "data"), va="bottom", color="tab:red", fontsize=8)
     ax.set_yscale("log")
+    lo, hi = ax.get_ylim()
+    if lo > J_FALL * 0.97:  # every candidate lost a walker: keep the line (and its note) in view
+        ax.set_ylim(J_FALL * 0.97, hi)
     ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     fmt = matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}")
     ax.yaxis.set_major_formatter(fmt)

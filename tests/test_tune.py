@@ -374,3 +374,30 @@ def test_no_matplotlib_leaves_the_tune_and_says_why(tmp_path, monkeypatch, capsy
     tune_cli._plot(tmp_path, "cpu")
     assert "objective.png not drawn" in capsys.readouterr().err
     assert not (tmp_path / "objective.png").exists()
+
+
+def test_objective_plot_of_a_tune_where_every_candidate_fell_lays_out(tmp_path, monkeypatch):
+    """Every objective above J_FALL (a case no candidate survives): the dotted line and its note
+    stay inside the axes and the axes fill the figure (the note used to sit below the axes at
+    0.8 J_FALL, which squashed the plot into its top third)."""
+    import matplotlib.pyplot as plt
+
+    from mjx_walk import tune_cli
+    from mjx_walk.tune import J_FALL
+
+    figs = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
+    hist = [{"generation": g, "median": 12.5 - 0.1 * g, "best": 10.45 - 0.01 * g,
+             "best_so_far": 10.45 - 0.01 * g} for g in range(20)]
+    tune_cli.plot_history(hist, tmp_path / "o.png", "all fell", {"objective_draw0": 11.8})
+    assert (tmp_path / "o.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    fig = figs[-1]
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    assert lo <= J_FALL <= hi
+    r = fig.canvas.get_renderer()
+    box = ax.get_window_extent(r)
+    assert box.height > 0.6 * fig.bbox.height  # the axes are not squashed
+    for t in ax.texts:
+        e = t.get_window_extent(r)
+        assert box.y0 <= e.y0 and e.y1 <= box.y1, t.get_text()

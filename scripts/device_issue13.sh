@@ -29,11 +29,13 @@ use_tuned() {
   fi
 }
 use_tuned "${TUNED:-}"
-base_of() {  # base_of paper|tuned: the --base arguments of a map (nothing: the spec's own base)
-  local cfg=configs/$1.toml
-  [[ $1 == paper && ${IMPL:-jax} != warp ]] && return 0
+base_of() {  # base_of SPEC paper|tuned: a map's --base arguments ("paper": the spec's own base)
+  local name=$2
+  [[ $name == paper ]] && name=$(sed -nE 's#^base = "\.\./configs/([^"]+)\.toml".*#\1#p' "sweeps/$1.toml")
+  [[ $2 == paper && ${IMPL:-jax} != warp ]] && return 0
+  local cfg=configs/$name.toml
   if [[ ${IMPL:-jax} == warp ]]; then
-    printf 'extends = "%s.toml"\n[sim]\nimpl = "warp"\n' "$1" > "configs/$1_warp.toml"; cfg=configs/$1_warp.toml
+    printf 'extends = "%s.toml"\n[sim]\nimpl = "warp"\n' "$name" > "configs/${name}_warp.toml"; cfg=configs/${name}_warp.toml
   fi
   echo --base "$cfg"
 }
@@ -52,7 +54,7 @@ for st in ${*:-tune range}; do
       for s in $specs; do
         for which in ${WHICH:-paper tuned}; do
           [[ $which == tuned && ! -f configs/tuned.toml ]] && continue
-          base=($(base_of $which))
+          base=($(base_of $s $which))
           timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/$s.toml "${base[@]}" --out "$OUT/${s}_$which" \
             --quiet > "$OUT/${s}_$which.log" 2>&1
           tail -2 "$OUT/${s}_$which.log" | tee -a "$OUT/stages.log"

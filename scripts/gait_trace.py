@@ -5,7 +5,7 @@ windows (duration, TAR at start and end, end cause), step length against the law
     python scripts/gait_trace.py RUN_DIR [--walker 0] [--from 10] [--steps 8]
     python scripts/gait_trace.py RUN_DIR --pairs      # which leg pairs overlap, when in the gait
 
-``--pairs`` rebuilds the run's MjModel from its metrics.json (config and overrides) and measures
+``--pairs`` rebuilds the run's MjModel from its metrics.json (the resolved config) and measures
 every leg-leg contact pair at the recorded poses with MuJoCo's own ``mj_geomDistance``, so the
 engine's ``leg_gap`` is checked against MuJoCo, pair by pair.
 """
@@ -126,10 +126,11 @@ def pairs_report(run_dir, w, t0):
 
     import mujoco
 
-    from mjx_walk import config, robot
+    from mjx_walk import config, configio, robot
 
-    meta = json.load(open(os.path.join(run_dir, "metrics.json")))
-    cfg = config.load(meta["config_path"], meta["overrides"])
+    with open(os.path.join(run_dir, "metrics.json")) as f:
+        meta = json.load(f)
+    cfg = configio.from_dict(config.Config, meta["config"])  # as run (as `mjx-walk ledger` reads it)
     m = robot.build_model(cfg.robot, cfg.sim.physics())
     if m.npair == 0:
         print("the model has no leg-leg pairs (sim.self_collision = false)")

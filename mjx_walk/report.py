@@ -139,6 +139,7 @@ def heat_map(path: Path, mat: np.ndarray, xs: list, ys: list, xname: str, yname:
         for (iy, ix), v in np.ndenumerate(mat):
             if not np.isfinite(v):
                 lab = empty_label if empty is not None and empty[iy, ix] else "n/a"
+                lab = lab.replace(" ", "\n") if len(xs) > 6 else lab  # narrow cells: a word a line
                 ax.text(ix, iy, lab, ha="center", va="center", fontsize=7, color="0.4")
                 continue
             r, g, b, _ = cm(im.norm(v))

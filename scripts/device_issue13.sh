@@ -11,11 +11,10 @@
 #   range        sweeps/speed_range.toml for paper.toml and (--base) configs/tuned.toml
 #   push         sweeps/push.toml, the same two
 #   pushphase    sweeps/push_phase.toml (pushes at 8 phases of a stride, 4 directions), the same two
-#   robust       sweeps/robust_*.toml (friction, masses, leg length, slope), the same two
+#   robust       sweeps/robust_*.toml (friction, masses, leg length, slope; or those named in $ROBUST),
+#                the same two, one after the other (nine processes at once on one H200 finished
+#                no sweep in 400 s, 2026-12-23)
 #   kvf          sweeps/kvf_speed.toml
-#   robustpar    the robot-variation maps (sweeps/robust_*.toml less friction, or $ROBUST) for $WHICH,
-#                and (KVF_TUNED=1) kvf_speed.toml --base configs/tuned.toml, all at once: one
-#                process each on the one GPU (small batches leave the card idle; JAX backend only)
 # configs/tuned.toml: taken from $OUT/tune_speed/tuned.toml when the tune ran in this call, else
 # from $TUNED (a tuned.toml brought back from an earlier call) or the committed file; its
 # `extends` is pointed at the same-named file in configs/.
@@ -62,26 +61,6 @@ for st in ${*:-tune range}; do
             --quiet > "$OUT/${s}_$which.log" 2>&1
           tail -2 "$OUT/${s}_$which.log" | tee -a "$OUT/stages.log"
         done
-      done ;;
-    robustpar)
-      pids=()
-      for s in ${ROBUST:-robust_torso_mass robust_leg_mass robust_leg_length robust_slope}; do
-        for which in ${WHICH:-paper tuned}; do
-          [[ $which == tuned && ! -f configs/tuned.toml ]] && continue
-          base=($(base_of $s $which))
-          XLA_PYTHON_CLIENT_MEM_FRACTION=0.06 timeout -k 20 -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/$s.toml \
-            "${base[@]}" --out "$OUT/${s}_$which" --quiet > "$OUT/${s}_$which.log" 2>&1 &
-          pids+=($!)
-        done
-      done
-      if [[ ${KVF_TUNED:-0} == 1 && -f configs/tuned.toml ]]; then
-        XLA_PYTHON_CLIENT_MEM_FRACTION=0.2 timeout -k 20 -s INT $(tmo 400) python3 -m mjx_walk sweep sweeps/kvf_speed.toml \
-          --base configs/tuned.toml --out "$OUT/kvf_speed_tuned" --quiet > "$OUT/kvf_speed_tuned.log" 2>&1 &
-        pids+=($!)
-      fi
-      for pid in "${pids[@]}"; do wait "$pid"; done
-      for f in "$OUT"/robust_*_*.log "$OUT"/kvf_speed_tuned.log; do
-        [[ -f $f ]] && { echo "$(basename "$f"): $(tail -1 "$f")" | tee -a "$OUT/stages.log"; }
       done ;;
     kvf)
       timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/kvf_speed.toml --out "$OUT/kvf_speed" --quiet > "$OUT/kvf_speed.log" 2>&1

@@ -13,7 +13,7 @@ left() { echo $(( T0 + DL - $(date +%s) )); }
 tmo() { local l; l=$(left); (( l > $1 )) && l=$1; (( l < 1 )) && l=1; echo "$l"; }
 stamp() { echo "[$(date +%T) +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT/stages.log"; }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/card.txt"
-python3 -c "import importlib.metadata as m, jax; print('jax', jax.__version__, 'mujoco', m.version('mujoco'), 'evosax', m.version('evosax') if ${NEEDS_EVOSAX:-0} else '-', jax.devices())" \
+python3 -c "import importlib.metadata as m, jax; print('jax', jax.__version__, 'mujoco', m.version('mujoco'), 'evosax', (m.version('evosax') if ${NEEDS_EVOSAX:-0} and m.packages_distributions().get('evosax') else '-'), jax.devices())" \
   2>&1 | tee -a "$OUT/card.txt"
 # what comes back: at most 8 files, 2 folders down: everything but the two logs in one archive
 pack_out() {

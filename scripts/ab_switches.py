@@ -31,6 +31,7 @@ VARIANTS = {
     "k_yaw_slip=1": {"k_yaw_slip": 1.0},                    # yaw torque capped at the whole friction couple
     "k_yaw_swing=1": {"k_yaw_swing": 1.0},                  # configs/fast.toml's value
     "k_cop_cp=0.5": {"k_cop_cp": 0.5},                      # COP moved half the capture point's offset
+    "step_speed_apex=1": {"step_speed_apex": 1.0},          # step length from the apex speed now (2026-12-23)
     "kick start (no hand)": {"scenario": ['scenario.start="kick"', "scenario.init_speed=0.69",
                                           "scenario.hand.release=-1.0"]},
     # not departures: paper.toml's settings of before 2026-12-18 (evening), for the A/B that chose them

@@ -76,3 +76,22 @@ def test_paper_kick_is_paper_toml_with_the_kick_start_of_before():
         for k in ("stand_hold_kp", "start_push_sweep", *old):
             part["controller"].pop(k)
     assert a == b
+
+
+def _switches():
+    """Controller fields params.py marks "switch (not the paper's)", read from its source."""
+    import re
+
+    src = (ROOT / "mjx_walk" / "control" / "params.py").read_text()
+    return re.findall(r"^\s+(\w+): float = [^#]*# switch \(not the paper's\)", src, re.M)
+
+
+@pytest.mark.parametrize("path", ["paper.toml", "paper_2ms.toml", "tuned_range_gpu.toml"])
+def test_every_departure_switch_is_off_in_the_paper_configs(path):
+    """Faithful first: each switch is 0 in the paper's configs (and in the tuned set, which is
+    paper-faithful); a new switch is caught by its params.py comment."""
+    names = _switches()
+    assert {"flat_foot", "step_speed_apex", "land_from_com"} <= set(names)
+    ctrl = config.load(str(ROOT / "configs" / path)).controller
+    on = {n: getattr(ctrl, n) for n in names if getattr(ctrl, n) != 0.0}
+    assert not on, f"{path}: departures on: {on}"

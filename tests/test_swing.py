@@ -114,3 +114,60 @@ def test_passing_clearance_holds_the_swing_foot_beside_the_stance_foot():
         t = np.array([x, 0.0, 0.1], np.float32)
         off = np.asarray(swing.passing_clearance(t, np.zeros(3), np.full(3, 0.3e-7, np.float32), 1.0, 0.0, overlap))
         np.testing.assert_array_equal(off, t)
+
+
+def _pendulum_over(v0, y0, h, stiff, dt=1e-5, t_max=3.0):
+    """Integrate an inverted pendulum from (y0, v0) (numpy, semi-implicit Euler): the speed when the
+    mass centre passes over the pivot, or 0 if it falls back first. ``stiff``: a rigid leg of
+    length sqrt(h^2 + y0^2) (theta'' = g/l sin theta) instead of the linear one (y'' = g/h y)."""
+    g = 9.81
+    if stiff:
+        l = np.hypot(h, y0)
+        th, om = np.arcsin(y0 / l), v0 / (l * np.cos(np.arcsin(y0 / l)))
+        for _ in range(int(t_max / dt)):
+            om += g / l * np.sin(th) * dt
+            th += om * dt
+            if th >= 0.0:
+                return om * l  # at theta = 0 the speed is horizontal
+            if om <= 0.0:
+                return 0.0
+        return 0.0
+    y, v = y0, v0
+    for _ in range(int(t_max / dt)):
+        v += g / h * y * dt
+        y += v * dt
+        if y >= 0.0:
+            return v
+        if v <= 0.0:
+            return 0.0
+    return 0.0
+
+
+@pytest.mark.parametrize("stiff", [False, True])
+def test_apex_speed_against_integrated_pendulum(stiff):
+    """apex_speed predicts the speed over the pivot that integrating the pendulum gives, and 0
+    where it falls back; for a stiff leg to first order (within 4 % at y/h up to 0.15)."""
+    rng = np.random.default_rng(3)
+    h = 1.0
+    for _ in range(12):
+        y0 = -rng.uniform(0.02, 0.15)
+        v0 = rng.uniform(0.05, 0.9)
+        ref = _pendulum_over(v0, y0, h, stiff)
+        got = float(swing.apex_speed(v0, y0, h))
+        if ref == 0.0:
+            assert got == 0.0 or got < 0.05, (v0, y0, got)
+        elif stiff:
+            assert got == pytest.approx(ref, rel=0.04, abs=0.02), (v0, y0)
+        else:
+            assert got == pytest.approx(ref, rel=2e-3, abs=2e-3), (v0, y0)
+    assert float(swing.apex_speed(-0.3, 0.05, h)) == 0.0  # moving backward: no apex ahead
+    assert float(swing.apex_speed(0.4, 0.1, h)) == pytest.approx(np.sqrt(max(0.16 - 9.81 * 0.01, 0.0)))
+
+
+def test_step_speed_blend_is_off_bitwise_at_zero():
+    """Weight 0 reads v_avg exactly; 1 the apex speed; in between the blend; clipped to [0, 1]."""
+    v_avg, v_apex = np.float32(0.7131), np.float32(0.2)
+    assert float(swing.step_speed(v_avg, v_apex, 0.0)) == float(v_avg)
+    assert float(swing.step_speed(v_avg, v_apex, 1.0)) == pytest.approx(0.2)
+    assert float(swing.step_speed(v_avg, v_apex, 0.5)) == pytest.approx(0.5 * (0.7131 + 0.2))
+    assert float(swing.step_speed(v_avg, v_apex, 3.0)) == pytest.approx(0.2)

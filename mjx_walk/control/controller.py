@@ -286,8 +286,11 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     """One control tick of the paper's controller (pure)."""
     # Swing phase from TAR for the touchdown test, before the phase update.
     lead = st.stance
-    length = swing.step_length(st.v_avg, p.step_length0, p.step_length_gain, p.step_length_max)
-    tar_land = swing.landing_tar(length, s.torso_com[2] - s.heel_pos[lead][2])
+    h_lead = s.torso_com[2] - s.heel_pos[lead][2]
+    v_apex = swing.apex_speed(s.torso_com_vel[1], s.torso_com[1] - s.heel_pos[lead][1], h_lead)
+    length = swing.step_length(swing.step_speed(st.v_avg, v_apex, p.step_speed_apex),
+                               p.step_length0, p.step_length_gain, p.step_length_max)
+    tar_land = swing.landing_tar(length, h_lead)
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
     s_swing = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)
     st = update_phase(p, st, s, t, v_target, tar_lead, s_swing, idx, dt)

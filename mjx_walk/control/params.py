@@ -50,6 +50,7 @@ class ControllerConfig:
     step_length_max: float = 0.8  # ceiling of the step-length law, m
     k_speed_place: float = 0.0  # switch (not the paper's): landing shift per m/s of speed above target, a second speed loop, s (0: off)
     land_from_com: float = 0.0  # switch (not the paper's): > 0.5 lands half a step ahead of the mass centre instead of one step ahead of the stance ankle
+    step_speed_apex: float = 0.0  # switch (not the paper's): weight in [0, 1] of the pendulum's apex speed (now) against the last step's average speed in the step-length law (0: off)
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     swing_width_min: float = 0.0  # while the feet overlap fore-aft, the swing ankle target at least this far to the swing side of the stance sole, m (0: off)

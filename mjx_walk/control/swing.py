@@ -21,6 +21,27 @@ def step_length(v_avg, l0, gain, l_max=0.8):
     return jnp.clip(l0 + gain * v_avg, 0.05, jnp.maximum(l_max, 0.05))
 
 
+def apex_speed(v, y, height):
+    """Sagittal speed the mass centre will have over the stance foot, from the pendulum's orbital
+    energy v^2 - (g/h) y^2 (conserved by a linear inverted pendulum, and to first order in y/h by a
+    stiff-legged one), m/s; 0 when it will not get over (or moves backward).
+
+    ``v``: forward speed (m/s); ``y``: mass centre ahead of the stance pivot (m, < 0 behind);
+    ``height``: above the pivot (m).
+    """
+    e = v * v - G / jnp.maximum(height, 0.3) * y * y
+    over = (v > 0.0) & ((y >= 0.0) | (e > 0.0))
+    return jnp.where(over, jnp.sqrt(jnp.maximum(e, 0.0)), 0.0)
+
+
+def step_speed(v_avg, v_apex, weight):
+    """Speed the step-length law reads, m/s: the last step's average ``v_avg``, or with the
+    ``step_speed_apex`` switch (``weight`` in [0, 1]) blended toward the apex speed now, so a push
+    that slows or speeds the walker changes this step's length, not the next one's. 0: v_avg (bitwise)."""
+    w = jnp.clip(weight, 0.0, 1.0)
+    return jnp.where(w > 0.0, v_avg + w * (v_apex - v_avg), v_avg)
+
+
 def landing_tar(length, height):
     """TAR at which the swing foot lands for a symmetric stance of step ``length`` (rad)."""
     return jnp.arctan2(0.5 * length, height)

@@ -205,3 +205,59 @@ def test_stand_until_the_manual_start(idx):
     st = run(p, st, s, 0.5, idx, tar=-0.1)
     assert int(st.phase) == DSP and bool(st.pushing) and float(st.tar_push0) == pytest.approx(-0.1)
     assert float(st.t_step) == pytest.approx(0.5)  # the first step's average speed counts from here
+
+
+def test_stall_repush_puts_the_swing_foot_down_and_pushes_from_it_on_the_same_stance(idx):
+    """stall_repush: an SSP whose pendulum will not get over the stance heel (apex speed 0 by the
+    orbital energy, numbers below) sets reland, no touchdown is taken; the swing foot's contact
+    then starts a pushing DSP with the stance unchanged and no step counted, and the push runs
+    until TAR reaches repush_tar; the lift-off returns to SSP_HEEL on the same leg. Off: nothing
+    of it (the same sensors leave the machine in SSP)."""
+    # left stance (heel at y = 0.1), torso mass centre 0.1 m behind it at 0.2 m/s, h = 1.05 m:
+    # v^2 = 0.04 < g/h y^2 = 0.0934, so it will not get over
+    slow = dict(torso_com=[0.0, 0.0, 1.05], torso_com_vel=[0.0, 0.2, 0.0], heel_force=[250.0, 0.0])
+    st0 = initial_state(100.0).replace(t_phase=jnp.float32(0.0))
+    off = run(params(), st0, sensors(**slow), 0.3, idx)
+    assert int(off.phase) == SSP_HEEL and not bool(off.reland)
+    p = params(stall_repush=1.0, stall_speed=0.08, repush_tar=0.04, min_swing_time=0.15, f_contact=30.0)
+    st = run(p, st0, sensors(**slow), 0.3, idx)
+    assert int(st.phase) == SSP_HEEL and bool(st.reland) and int(st.stance) == 0
+    # fast enough to get over (v^2 = 0.49 > 0.0934): no stall
+    fast = run(p, st0, sensors(**{**slow, "torso_com_vel": [0.0, 0.7, 0.0]}), 0.3, idx)
+    assert not bool(fast.reland)
+    # the swing (right) foot touches: a pushing DSP on the same stance, not a step
+    down = sensors(**{**slow, "heel_force": [250.0, 60.0]})
+    st = run(p, st, down, 0.35, idx, swing_s=0.3)
+    assert int(st.phase) == DSP and bool(st.pushing) and int(st.stance) == 0
+    assert int(st.step) == 0 and not bool(st.new_step) and int(st.push_cause) == PUSH_RUNNING
+    # the push goes on past push_sweep until TAR reaches repush_tar
+    st = run(p, st, down, 0.40, idx, tar=float(st.tar_push0) + p.push_sweep + 0.001)
+    assert bool(st.pushing)
+    st = run(p, st, down, 0.45, idx, tar=0.041)
+    assert not bool(st.pushing) and int(st.push_cause) == PUSH_END_TAR
+    # lift-off of the re-pushing foot: SSP on the same leg, reland cleared
+    st = run(p, st, sensors(**{**slow, "heel_force": [250.0, 0.0]}), 0.50, idx, tar=0.05)
+    assert int(st.phase) == SSP_HEEL and int(st.stance) == 0 and not bool(st.reland)
+
+
+def test_lateral_catch_lands_before_tar_says_so(idx):
+    """lateral_catch: with the lateral capture point (x + vx sqrt(h/g)) past the stance sole toward
+    the swing side by more than catch_offset, the swing is latched to land now; its contact is a
+    touchdown (stance changes, a step counted) though the TAR phase s is under 0.5. Inside the
+    offset, or with the switch off, the same contact is no touchdown."""
+    # left stance, sole at x = -0.075; the swing (right) leg is on +X. Mass centre at x = 0.0,
+    # 0.9 m up, moving +X at 0.3 m/s: capture point 0.0 + 0.3 sqrt(0.9 / 9.81) = 0.0909 m,
+    # 0.166 m past the stance sole.
+    drift = dict(com=[0.0, 0.0, 0.9], torso_com_vel=[0.3, 0.7, 0.0], heel_force=[250.0, 0.0])
+    st0 = initial_state(100.0).replace(t_phase=jnp.float32(0.0))
+    p = params(lateral_catch=1.0, catch_offset=0.12, min_swing_time=0.15, f_contact=30.0)
+    st = run(p, st0, sensors(**drift), 0.3, idx, swing_s=0.2)
+    assert bool(st.catch) and int(st.phase) == SSP_HEEL
+    wide = run(params(lateral_catch=1.0, catch_offset=0.2, min_swing_time=0.15), st0, sensors(**drift), 0.3, idx)
+    assert not bool(wide.catch)  # 0.166 m < 0.2 m
+    off = run(params(min_swing_time=0.15), st0, sensors(**drift), 0.3, idx)
+    assert not bool(off.catch)
+    contact = sensors(**{**drift, "heel_force": [250.0, 60.0]})
+    st = run(p, st, contact, 0.32, idx, swing_s=0.2)
+    assert int(st.phase) == LIP and int(st.stance) == 1 and int(st.step) == 1 and not bool(st.catch)
+    assert int(run(params(min_swing_time=0.15), st0, contact, 0.32, idx, swing_s=0.2).phase) == SSP_HEEL

@@ -57,6 +57,8 @@ class Tick:
     pelvis_euler: jax.Array  # (3,) yaw, roll, pitch of the pelvis, eq. (10) angles, rad
     r_tor_d: jax.Array  # (3, 3) desired torso orientation
     in_double: jax.Array  # bool, LIP, DSP or standing
+    reland: jax.Array  # bool, stall_repush: the swing foot goes back down where it is (SSP)
+    catch: jax.Array  # bool, lateral_catch: the swing foot goes down now at the lateral landing point (SSP)
     v_target: jax.Array  # target speed now, m/s
     swing_p0: jax.Array  # (3,) swing ankle position at lift-off, m
     tau_sw_pcs: jax.Array  # (3,) eq. (16) torque on the torso (set by the torso law), N m
@@ -118,6 +120,9 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
                                 p.swing_height, p.swing_xy_end)
     target = swing.passing_clearance(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
                                      p.swing_width_min, idx.heel_to_ankle + idx.toe_to_ankle)
+    # stall_repush, lateral_catch: down at the lateral landing point, sagittally where the ankle is now
+    down = jnp.stack([x_land, s.joint_anchor[ap[o]][1], ground + idx.ankle_height - 0.01])
+    target = jnp.where(k.reland | k.catch, down, target)
     # After the push (DSP) the trailing leg lifts straight up first.
     lift = s.joint_anchor[ap[o]] + jnp.array([0.0, 0.0, p.swing_height])
     target = jnp.where(k.in_double, lift, target)
@@ -314,6 +319,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         side_sign=jnp.where(other == 0, -1.0, 1.0),
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
         r_tor_d=euler_zmyx_matrix(0.0, 0.0, -p.torso_pitch), in_double=in_double,
+        reland=st.reland & ~in_double, catch=st.catch & ~in_double,
         v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3), t=t, q_hold=st.q_hold,
         rocker_offset=p.rocker_offset * jnp.clip(st.step / jnp.maximum(p.rocker_ramp_steps, 1e-6), 0.0, 1.0),
     )

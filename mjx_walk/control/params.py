@@ -51,6 +51,11 @@ class ControllerConfig:
     k_speed_place: float = 0.0  # switch (not the paper's): landing shift per m/s of speed above target, a second speed loop, s (0: off)
     land_from_com: float = 0.0  # switch (not the paper's): > 0.5 lands half a step ahead of the mass centre instead of one step ahead of the stance ankle
     step_speed_apex: float = 0.0  # switch (not the paper's): weight in [0, 1] of the pendulum's apex speed (now) against the last step's average speed in the step-length law (0: off)
+    stall_repush: float = 0.0  # switch (not the paper's): > 0.5 puts the swing foot back down where it is when the pendulum will not carry the walker over the stance heel, and that foot pushes again (the same stance)
+    stall_speed: float = 0.08  # stall_repush: apex speed below which the single support has stalled, m/s
+    repush_tar: float = 0.04  # stall_repush: the re-push runs until TAR over the stance heel reaches this, rad
+    lateral_catch: float = 0.0  # switch (not the paper's): > 0.5 lands the swing foot now, before TAR says so, when the lateral capture point runs past the stance sole toward the swing side by catch_offset
+    catch_offset: float = 0.12  # lateral_catch: that distance, m
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     swing_width_min: float = 0.0  # while the feet overlap fore-aft, the swing ankle target at least this far to the swing side of the stance sole, m (0: off)
@@ -123,6 +128,10 @@ class ControllerConfig:
                              f"[-0.15, 0.15] m, got {self.stand_shift_side}, {self.stand_shift_ahead}")
         if self.stand_shift_time <= 0.0:
             raise ValueError(f"stand_shift_time must be > 0 s, got {self.stand_shift_time}")
+        if self.step_speed_apex > 1.0:
+            raise ValueError(f"step_speed_apex is a weight within [0, 1], got {self.step_speed_apex}")
+        if self.repush_tar > 0.3:
+            raise ValueError(f"repush_tar must be within [0, 0.3] rad, got {self.repush_tar}")
         if self.step_length_max < 0.05:
             raise ValueError(f"step_length_max must be >= 0.05 m (the law's floor), got {self.step_length_max}")
         if self.f_liftoff >= self.f_contact:

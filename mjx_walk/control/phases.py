@@ -6,6 +6,10 @@ until TAR over the leading heel has risen by ``push_sweep`` since the push began
 phase variable) or the trailing foot lifts off (timer
 ``push_max_time`` only as a guard), then lifts -> its lift-off starts the SSP on the other leg.
 STAND (standing still before the manual start) ends into a pushing DSP at ``start_time``.
+With the ``stall_repush`` switch (ours, off in the paper's configs) a stalled single support
+puts the swing foot back down and re-enters that pushing DSP on the same stance; with
+``lateral_catch`` (ours, off there too) the swing lands before TAR says so when the lateral
+capture point runs past the stance foot.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import jax
 import jax.numpy as jnp
 
 from mjx_walk.control import push as push_law
+from mjx_walk.control import swing as swing_law
 from mjx_walk.control.state import (DSP, LIP, PUSH_END_LIFTOFF, PUSH_END_TAR, PUSH_END_TIMER,
                                     PUSH_RUNNING, SSP_HEEL, SSP_TOE, STAND, ControllerState)
 
@@ -33,6 +38,24 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     to_toe = (st.phase == SSP_HEEL) & (s.toe_force[lead] > s.heel_force[lead]) & (s.toe_force[lead] > p.f_liftoff)
     sub = jnp.where(to_toe, SSP_TOE, st.phase)
     touchdown = in_ssp & (t_in > p.min_swing_time) & (f_other > p.f_contact) & (swing_s > 0.5)
+    # stall_repush (not the paper's): the pendulum will not carry the walker over the stance heel
+    # (apex speed under stall_speed, mass centre still behind the heel), so the swing foot goes
+    # back down where it is; its contact starts a push from it again, the stance unchanged.
+    on_stall = p.stall_repush > 0.5
+    y_heel = s.torso_com[1] - s.heel_pos[lead][1]
+    v_apex = swing_law.apex_speed(s.torso_com_vel[1], y_heel, s.torso_com[2] - s.heel_pos[lead][2])
+    stall = on_stall & in_ssp & ~st.reland & (t_in > p.min_swing_time) & (y_heel < 0.0) & (v_apex < p.stall_speed)
+    reland = st.reland | stall
+    relanded = on_stall & in_ssp & st.reland & (f_other > p.f_contact)
+    # lateral_catch (not the paper's): the lateral capture point (the landing law's) has run past
+    # the stance sole toward the swing side by catch_offset: the swing foot lands now (a step).
+    cp_x = s.com[0] + s.torso_com_vel[0] * jnp.sqrt(jnp.maximum(s.com[2] - s.sole_pos[lead][2], 0.3) / swing_law.G)
+    side = jnp.where(other == 0, -1.0, 1.0)  # X sign of the swing leg's side
+    catch_now = ((p.lateral_catch > 0.5) & in_ssp & ~st.catch & ~reland & (t_in > p.min_swing_time)
+                 & (side * (cp_x - s.sole_pos[lead][0]) > p.catch_offset))
+    catch = st.catch | catch_now
+    touchdown = (touchdown | (in_ssp & st.catch & (t_in > p.min_swing_time) & (f_other > p.f_contact))) \
+        & ~st.reland & ~stall
 
     # Step bookkeeping at touchdown: average speed, then eq. (3) with the eq. (5) cap (push.py).
     dt_step = jnp.maximum(t - st.t_step, 1e-3)
@@ -64,6 +87,7 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     tar_start = jnp.where(p.start_push_sweep > 0, jnp.minimum(p.start_push_tar, st.tar_push0 + p.start_push_sweep),
                           p.start_push_tar)
     tar_end = jnp.where(st.step == 0, tar_start, st.tar_push0 + p.push_sweep)
+    tar_end = jnp.where(st.reland, jnp.maximum(tar_end, p.repush_tar), tar_end)  # a re-push: over the heel
     end_tar = tar_lead >= tar_end
     end_lift = (f_other < p.f_liftoff) & (t_in > p.push_min_time)
     end_timer = t_in > p.push_max_time
@@ -73,12 +97,12 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
 
     phase = jnp.where(in_ssp, sub, st.phase)
     phase = jnp.where(touchdown, LIP, phase)
-    phase = jnp.where(lip_done | start, DSP, phase)
+    phase = jnp.where(lip_done | start | relanded, DSP, phase)
     phase = jnp.where(liftoff, SSP_HEEL, phase)
     stance = jnp.where(touchdown, other, lead)
-    changed = touchdown | lip_done | liftoff | start
+    changed = touchdown | lip_done | liftoff | start | relanded
     # Pushing flag: on when DSP starts, off at push_stop.
-    pushing = jnp.where(lip_done | start, True, jnp.where(push_stop, False, st.pushing))
+    pushing = jnp.where(lip_done | start | relanded, True, jnp.where(push_stop, False, st.pushing))
     # Standing test: DSP held, nothing pushes, nothing lifts.
     stand = p.stand_only > 0.5
     phase = jnp.where(stand, DSP, phase)
@@ -93,7 +117,7 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     # cause without its end flag in the chunked rollout (the metrics missed that push, the
     # frames showed it; tests/test_metrics.py), which a tick-by-tick run did not.
     push_cause = jax.lax.optimization_barrier(jnp.where(
-        push_stop, cause, jnp.where(lip_done | start, PUSH_RUNNING, st.push_cause)).astype(jnp.int32))
+        push_stop, cause, jnp.where(lip_done | start | relanded, PUSH_RUNNING, st.push_cause)).astype(jnp.int32))
     push_end = (st.push_cause == PUSH_RUNNING) & (push_cause != PUSH_RUNNING)
     return st.replace(
         phase=phase.astype(jnp.int32), stance=stance.astype(jnp.int32),
@@ -116,5 +140,7 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
         push_cause=push_cause,
         push_end=push_end,
         push_time=jnp.where(push_end, t_in, st.push_time),
-        tar_push0=jnp.where(lip_done | start, tar_lead, st.tar_push0),
+        tar_push0=jnp.where(lip_done | start | relanded, tar_lead, st.tar_push0),
+        reland=reland & ~liftoff & ~stand,
+        catch=catch & ~touchdown & ~stand,
     )

@@ -45,3 +45,20 @@ def sweep_rows():
         {"walker": 2, "seed": 12, "controller.k1": 30.0, "fell": False, "speed_err_rms": 0.02},
         {"walker": 3, "seed": 13, "controller.k1": 40.0, "fell": True, "speed_err_rms": 0.01},
     ]
+
+
+@pytest.fixture(scope="session")
+def load_script():
+    """``load_script("name")``: the module scripts/name.py, imported from its file (scripts/ is no package)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+
+    def load(name):
+        spec = importlib.util.spec_from_file_location(name, root / "scripts" / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    return load

@@ -1,7 +1,6 @@
 """scripts/compare_sweeps.py: its curves against the committed rows read straight with pyarrow."""
 
 import glob
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -14,14 +13,9 @@ ROOT = Path(__file__).resolve().parents[1]
 ROWS = ROOT / "docs" / "results" / "robust_gpu_20261223"
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("compare_sweeps", ROOT / "scripts" / "compare_sweeps.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
-def test_curve_counts_every_walker_as_the_rows_do():
+def test_curve_counts_every_walker_as_the_rows_do(load_script):
     """Share up and worst-step median per slope value equal a direct count over the parquet chunks."""
     d = ROWS / "robust_slope_tuned"
     cols = {}
@@ -30,7 +24,7 @@ def test_curve_counts_every_walker_as_the_rows_do():
             cols.setdefault(k, []).extend(v)
     x = np.array(cols["scenario.variation.slope"], float)
     up = ~np.array(cols["fell"], bool) & ~np.array(cols["diverged"], bool)
-    name, xs, share, worst, n = _script().one_axis_curve(str(d))
+    name, xs, share, worst, n = load_script("compare_sweeps").one_axis_curve(str(d))
     assert name == "scenario.variation.slope"
     assert list(xs) == sorted(set(x.tolist())) and sum(n) == len(x) == 56
     for xv, s, w in zip(xs, share, worst):

@@ -1,6 +1,5 @@
 """scripts/gait_trace.py's leg-pair check: MuJoCo's distances at given poses (no compilation)."""
 
-import importlib.util
 from pathlib import Path
 
 import mujoco
@@ -11,21 +10,14 @@ from mjx_walk import config, robot
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("gait_trace", ROOT / "scripts" / "gait_trace.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def _model():
     cfg = config.load(None)
     return cfg, robot.build_model(cfg.robot, cfg.sim.physics())
 
 
-def test_standing_feet_are_their_capsules_apart():
+def test_standing_feet_are_their_capsules_apart(load_script):
     """Standing, the two parallel foot capsules are |dx| - r1 - r2 apart (plain geometry)."""
-    gt = _script()
+    gt = load_script("gait_trace")
     cfg, m = _model()
     d = mujoco.MjData(m)
     dist = gt.leg_pair_distances(m, d, robot.standing_qpos(cfg.robot))
@@ -38,9 +30,9 @@ def test_standing_feet_are_their_capsules_apart():
     assert abs(dist[k] - (dx - m.geom_size[a][0] - m.geom_size[b][0])) < 1e-9
 
 
-def test_a_leg_rolled_across_the_other_overlaps():
+def test_a_leg_rolled_across_the_other_overlaps(load_script):
     """Rolling one hip far enough inward puts that foot through the other: a negative distance."""
-    gt = _script()
+    gt = load_script("gait_trace")
     cfg, m = _model()
     d = mujoco.MjData(m)
     q0 = robot.standing_qpos(cfg.robot)

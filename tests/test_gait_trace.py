@@ -1,13 +1,9 @@
 """scripts/gait_trace.py's leg-pair check: MuJoCo's distances at given poses (no compilation)."""
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 
 from mjx_walk import config, robot
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _model():

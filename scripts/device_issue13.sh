@@ -57,7 +57,7 @@ for st in ${*:-tune range}; do
         for which in ${WHICH:-paper tuned}; do
           [[ $which == tuned && ! -f configs/tuned.toml ]] && continue
           base=($(base_of $s $which))
-          timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/$s.toml "${base[@]}" --out "$OUT/${s}_$which" \
+          timeout -s INT $(tmo ${SWEEP_S:-200}) python3 -m mjx_walk sweep sweeps/$s.toml "${base[@]}" --out "$OUT/${s}_$which" \
             --quiet > "$OUT/${s}_$which.log" 2>&1
           tail -2 "$OUT/${s}_$which.log" | tee -a "$OUT/stages.log"
         done

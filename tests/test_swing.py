@@ -161,7 +161,8 @@ def test_apex_speed_against_integrated_pendulum(stiff):
         else:
             assert got == pytest.approx(ref, rel=2e-3, abs=2e-3), (v0, y0)
     assert float(swing.apex_speed(-0.3, 0.05, h)) == 0.0  # moving backward: no apex ahead
-    assert float(swing.apex_speed(0.4, 0.1, h)) == pytest.approx(np.sqrt(max(0.16 - 9.81 * 0.01, 0.0)))
+    assert float(swing.apex_speed(0.4, 0.1, h)) == pytest.approx(0.4)  # over the foot: the speed now
+    assert float(swing.apex_speed(0.4, -1e-6, h)) == pytest.approx(0.4, abs=1e-6)  # continuous at y = 0
 
 
 def test_step_speed_blend_is_off_bitwise_at_zero():

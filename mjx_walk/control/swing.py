@@ -24,14 +24,16 @@ def step_length(v_avg, l0, gain, l_max=0.8):
 def apex_speed(v, y, height):
     """Sagittal speed the mass centre will have over the stance foot, from the pendulum's orbital
     energy v^2 - (g/h) y^2 (conserved by a linear inverted pendulum, and to first order in y/h by a
-    stiff-legged one), m/s; 0 when it will not get over (or moves backward).
+    stiff-legged one), m/s; 0 when it will not get over (or moves backward). Once over the foot
+    (y >= 0) the speed now: the walker's toe support and push break the pendulum there (its
+    speed does not grow as the pendulum's would), so the energy would read a false 0.
 
     ``v``: forward speed (m/s); ``y``: mass centre ahead of the stance pivot (m, < 0 behind);
     ``height``: above the pivot (m).
     """
     e = v * v - G / jnp.maximum(height, 0.3) * y * y
-    over = (v > 0.0) & ((y >= 0.0) | (e > 0.0))
-    return jnp.where(over, jnp.sqrt(jnp.maximum(e, 0.0)), 0.0)
+    before = jnp.where(e > 0.0, jnp.sqrt(jnp.maximum(e, 0.0)), 0.0)
+    return jnp.where(v > 0.0, jnp.where(y >= 0.0, v, before), 0.0)
 
 
 def step_speed(v_avg, v_apex, weight):

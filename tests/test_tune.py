@@ -65,6 +65,8 @@ BAD = [
     ('[tune]\nsigma = -1\n' + GAIN, "tune.sigma"),
     ('[tune]\nresample = "yes"\n' + GAIN, "tune.resample"),
     ('[objective]\nspeed_err = 1.0\n' + GAIN, "did you mean 'speed_err_rms'"),
+    ('[objective]\nbar_rms = 0.0\n' + GAIN, "objective.bar_rms"),
+    ('[objective]\nspeed_bar_miss = 2.0\n' + GAIN, "objective.speed_bar_miss"),
     ("", "at least one [[gain]]"),
     ('[[gain]]\nname = "controller.kk1"\nmin = 1.0\nmax = 2.0\n', "did you mean 'controller.k1'"),
     ('[[gain]]\nname = "robot.mass_torso"\nmin = 1.0\nmax = 2.0\n', "not a controller gain"),
@@ -162,6 +164,32 @@ def test_any_fall_ranks_below_any_walker_that_stays_up_then_time_then_speed():
     assert list(o["walkers_up"]) == [1, 1, 0, 0, 0]
     bad = tune.objective(s, Results.from_rows(rows), np.array([True, False, True, True, True]), np.zeros(5))["objective"]
     assert bad[1] == tune.J_INVALID and bad[1] > j.max()
+
+
+def test_speed_bar_miss_is_a_soft_count_of_the_walkers_outside_the_bar():
+    """Against a per-walker loop: 0 inside the bar, 1 at twice the bar or more on both metrics,
+    linear in each metric's relative excess between; NaN (no steady steps) counts as outside."""
+    rng = np.random.default_rng(4)
+    rms, worst = rng.uniform(0, 0.06, 200), rng.uniform(0, 0.2, 200)
+    want = []
+    for r, m in zip(rms, worst):
+        a = 0.0 if r <= 0.015 else min((r - 0.015) / 0.015, 1.0)
+        b = 0.0 if m <= 0.05 else min((m - 0.05) / 0.05, 1.0)
+        want.append((a + b) / 2)
+    np.testing.assert_allclose(tune.speed_bar_miss(rms, worst, 0.015, 0.05), want, rtol=0, atol=1e-12)
+    assert tune.speed_bar_miss(0.0149, 0.0499, 0.015, 0.05) == 0.0
+    assert tune.speed_bar_miss(0.5, 3.0, 0.015, 0.05) == 1.0
+    # in the objective: the spec's bar and weight, NaN metrics clipped to TERM_CLIP (a miss)
+    s = parse_tune_spec('[objective]\nspeed_err_rms = 0.0\nspeed_bar_miss = 1.0\nbar_rms = 0.02\n'
+                        'bar_max = 0.04\n' + GAIN)
+    assert s.bar == (0.02, 0.04) and s.weights["speed_bar_miss"] == 1.0
+    s = dataclasses.replace(s, population=3, cases=(dataclasses.replace(s.cases[0], seeds=2),))
+    rows = [_row(rms=0.01, mx=0.03), _row(rms=0.01, mx=0.03),  # both inside: 0
+            _row(rms=0.03, mx=0.06), _row(rms=0.01, mx=0.03),  # one at (0.5 + 0.5) / 2, one 0
+            _row(rms=float("nan"), mx=float("nan")), _row(rms=0.5, mx=1.0)]  # both out: 1
+    j = tune.objective(s, Results.from_rows(rows), np.ones(3, bool), np.zeros(3))["objective"]
+    np.testing.assert_allclose(j, [0.0, 0.25, 1.0], atol=1e-12)
+    assert parse_tune_spec(GAIN).weights["speed_bar_miss"] == 0.0  # off unless asked for
 
 
 def test_walker_lost_counts_the_earlier_of_fall_and_divergence():

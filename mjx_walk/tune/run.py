@@ -119,6 +119,17 @@ def walker_lost(results, duration: float) -> np.ndarray:
     return np.where(np.isnan(t), 0.0, np.clip(1.0 - t / duration, 1e-6, 1.0))
 
 
+def speed_bar_miss(rms, worst, bar_rms, bar_max):
+    """How far each walker misses the speed bar, in [0, 1]: half of its RMS step-speed error's
+    excess over ``bar_rms`` plus half of its worst step's over ``bar_max``, each relative to the bar
+    and clipped to [0, 1] (0: within the bar; 1: at least twice the bar on both). A soft count of
+    the walkers outside the bar: a walker far outside counts 1 however far, so the cases no gain
+    set brings near the bar do not outweigh the ones it nearly meets."""
+    def excess(e, b):
+        return np.clip(np.asarray(e, np.float64) / b - 1.0, 0.0, 1.0)
+    return 0.5 * excess(rms, bar_rms) + 0.5 * excess(worst, bar_max)
+
+
 def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -> dict:
     """Staged objective per candidate (see the module docstring) and its parts, arrays (P,);
     ``results``: the generation's ``metrics.Results`` (candidate-major)."""
@@ -129,8 +140,9 @@ def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -
         a = np.asarray(results[key], np.float64)
         return np.clip(np.where(np.isfinite(a), a, TERM_CLIP), 0.0, TERM_CLIP).reshape(pop, w)
 
-    terms = {k: col(k).mean(axis=1) for k in OBJECTIVE_TERMS}
-    surv = sum(spec.weights[k] * terms[k] for k in OBJECTIVE_TERMS)
+    terms = {k: col(k).mean(axis=1) for k in OBJECTIVE_TERMS if k != "speed_bar_miss"}
+    terms["speed_bar_miss"] = speed_bar_miss(col("speed_err_rms"), col("speed_err_max"), *spec.bar).mean(axis=1)
+    surv = sum(spec.weights.get(k, 0.0) * terms[k] for k in OBJECTIVE_TERMS)
     up = (lost == 0).all(axis=1)
     j = np.where(up, np.minimum(surv, J_FALL - 1e-3), J_FALL + 10.0 * lost.mean(axis=1))
     j = np.where(valid, j, J_INVALID) + penalty

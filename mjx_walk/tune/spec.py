@@ -25,7 +25,9 @@ FORMAT = "mjx_walk.tune/1"
 MAX_TUNE_WALKERS = 2 ** 17  # population x walkers per candidate, one batch
 _TOP = ("base", "name", "description", "tune", "settings", "objective", "gain", "case")
 _TUNE = ("seed", "population", "generations", "sigma", "resample", "box_penalty", "baseline")
-OBJECTIVE_TERMS = ("speed_err_rms", "speed_err_max", "cost_of_transport")
+OBJECTIVE_TERMS = ("speed_err_rms", "speed_err_max", "cost_of_transport", "speed_bar_miss")
+BAR_KEYS = ("bar_rms", "bar_max")  # the speed bar that speed_bar_miss measures against (fractions)
+BAR_DEFAULT = (0.015, 0.05)  # issue #13's bar: RMS step-speed error <= 1.5 %, worst step <= 5 %
 _GAIN = ("name", "min", "max", "log", "init")
 _CASE = ("name", "seeds", "set", "random")
 STATE_FILE = "state.npz"
@@ -100,6 +102,7 @@ class TuneSpec:
     weights: dict
     text: str  # the spec's TOML text (its digest identifies the tune)
     overrides: tuple = ()  # the command line's --set KEY=VALUE texts (in the base config)
+    bar: tuple = BAR_DEFAULT  # (RMS, worst step) speed bar of the speed_bar_miss term, fractions
 
     @property
     def walkers_per_candidate(self) -> int:
@@ -248,10 +251,14 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     baseline = opts.get("baseline", True)
     if not isinstance(baseline, bool):
         raise TuneSpecError(f"tune.baseline must be true or false, got {baseline!r}")
-    w = _keys("[objective]", raw.get("objective", {}), OBJECTIVE_TERMS)
-    weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0}
+    w = _keys("[objective]", raw.get("objective", {}), OBJECTIVE_TERMS + BAR_KEYS)
+    weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0, "speed_bar_miss": 0.0}
+    bar = dict(zip(BAR_KEYS, BAR_DEFAULT))
     for k, v in w.items():
-        weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
+        if k in BAR_KEYS:
+            bar[k] = float(_num(f"objective.{k}", v, 1e-4, 1.0))
+        else:
+            weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
     title, desc, base_path, settings = sweep.spec_header(raw, raw, path, "tune", TuneSpecError)
     craw = raw.get("case", [{}])
     case_names = [k for c in (craw if isinstance(craw, list) else []) if isinstance(c, dict)
@@ -288,7 +295,7 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     spec = TuneSpec(name=title, description=desc, base=base, base_path=abs_base, gains=gains,
                     cases=cases, seed=seed, population=pop, generations=gens, sigma=sigma,
                     resample=resample, box_penalty=box_penalty, baseline=baseline, weights=weights,
-                    text=text, overrides=tuple(overrides))
+                    bar=(bar["bar_rms"], bar["bar_max"]), text=text, overrides=tuple(overrides))
     if spec.batch > MAX_TUNE_WALKERS:
         raise TuneSpecError(f"population {pop} x {spec.walkers_per_candidate} walkers per candidate "
                             f"= {spec.batch} walkers a generation; at most {MAX_TUNE_WALKERS}")

@@ -9,7 +9,9 @@ any candidate whose walkers all stay up:
   scenario's time lost over its walkers, in (0, 1], so ``J`` in (10, 20]: the longer it walks,
   the better;
 - all up: ``J = w_rms * mean RMS step-speed error + w_max * mean worst-step error + w_cot * mean
-  cost of transport`` (each term clipped to [0, 3], ``J`` kept below 10);
+  cost of transport + w_bar * mean speed_bar_miss`` (each metric clipped to [0, 3], ``J`` kept
+  below 10; ``speed_bar_miss``, in [0, 1] a walker, is a soft count of the walkers outside the
+  speed bar);
 - a candidate whose gains the config refuses (``ControllerConfig.validate``): ``J = 25``.
 
 CMA-ES searches ``u`` in the unit box per gain (``value = min + u (max - min)``, or the same on

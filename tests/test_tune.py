@@ -67,6 +67,8 @@ BAD = [
     ('[objective]\nspeed_err = 1.0\n' + GAIN, "did you mean 'speed_err_rms'"),
     ('[objective]\nbar_rms = 0.0\n' + GAIN, "objective.bar_rms"),
     ('[objective]\nspeed_bar_miss = 2.0\n' + GAIN, "objective.speed_bar_miss"),
+    (GAIN + '[[case]]\nbar = 0.1\n', "bar: expected [rms, worst step]"),
+    (GAIN + '[[case]]\nbar = [0.1, 0.0]\n', "bar worst step"),
     ("", "at least one [[gain]]"),
     ('[[gain]]\nname = "controller.kk1"\nmin = 1.0\nmax = 2.0\n', "did you mean 'controller.k1'"),
     ('[[gain]]\nname = "robot.mass_torso"\nmin = 1.0\nmax = 2.0\n', "not a controller gain"),
@@ -190,6 +192,23 @@ def test_speed_bar_miss_is_a_soft_count_of_the_walkers_outside_the_bar():
     j = tune.objective(s, Results.from_rows(rows), np.ones(3, bool), np.zeros(3))["objective"]
     np.testing.assert_allclose(j, [0.0, 0.25, 1.0], atol=1e-12)
     assert parse_tune_spec(GAIN).weights["speed_bar_miss"] == 0.0  # off unless asked for
+
+
+def test_a_case_may_set_its_own_speed_bar():
+    """``bar = [rms, worst]`` in a [[case]] replaces the spec's bar for that case's walkers only
+    (walker order: case by case, seeds within), e.g. a looser bar for the top of the range."""
+    s = parse_tune_spec('[objective]\nspeed_err_rms = 0.0\nspeed_bar_miss = 1.0\n' + GAIN
+                        + '[[case]]\nname = "slow"\nseeds = 2\n'
+                        + '[[case]]\nname = "fast"\nseeds = 1\nbar = [0.1, 0.2]\n')
+    rms, mx = s.walker_bars()
+    np.testing.assert_array_equal(rms, [0.015, 0.015, 0.1])
+    np.testing.assert_array_equal(mx, [0.05, 0.05, 0.2])
+    s = dataclasses.replace(s, population=2)
+    # the same walker (RMS 3 %, worst 15 %) misses the spec's bar fully and the fast case's not at all
+    rows = [_row(rms=0.01, mx=0.03), _row(rms=0.01, mx=0.03), _row(rms=0.03, mx=0.15),
+            _row(rms=0.03, mx=0.15), _row(rms=0.01, mx=0.03), _row(rms=0.01, mx=0.03)]
+    j = tune.objective(s, Results.from_rows(rows), np.ones(2, bool), np.zeros(2))["objective"]
+    np.testing.assert_allclose(j, [0.0, 1.0 / 3.0], atol=1e-12)
 
 
 def test_walker_lost_counts_the_earlier_of_fall_and_divergence():

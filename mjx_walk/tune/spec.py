@@ -29,7 +29,7 @@ OBJECTIVE_TERMS = ("speed_err_rms", "speed_err_max", "cost_of_transport", "speed
 BAR_KEYS = ("bar_rms", "bar_max")  # the speed bar that speed_bar_miss measures against (fractions)
 BAR_DEFAULT = (0.015, 0.05)  # issue #13's bar: RMS step-speed error <= 1.5 %, worst step <= 5 %
 _GAIN = ("name", "min", "max", "log", "init")
-_CASE = ("name", "seeds", "set", "random")
+_CASE = ("name", "seeds", "set", "random", "bar")
 STATE_FILE = "state.npz"
 MANIFEST = "tune.json"
 
@@ -80,6 +80,7 @@ class Case:
     settings: dict
     random: dict  # name -> (lo, hi)
     cfg: Config  # base config with ``settings`` applied
+    bar: tuple | None = None  # (RMS, worst step) bar of speed_bar_miss for this case; None: the spec's
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,6 +104,12 @@ class TuneSpec:
     text: str  # the spec's TOML text (its digest identifies the tune)
     overrides: tuple = ()  # the command line's --set KEY=VALUE texts (in the base config)
     bar: tuple = BAR_DEFAULT  # (RMS, worst step) speed bar of the speed_bar_miss term, fractions
+
+    def walker_bars(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each walker's (RMS, worst step) bar, arrays (walkers per candidate,): its case's
+        ``bar``, else the spec's, in the order of :func:`generation_walkers`."""
+        b = [c.bar or self.bar for c in self.cases for _ in range(c.seeds)]
+        return np.array([x[0] for x in b]), np.array([x[1] for x in b])
 
     @property
     def walkers_per_candidate(self) -> int:
@@ -223,7 +230,13 @@ def _case(i: int, raw: Any, base: Config) -> Case:
             sweep.apply_values(cfg, {k: hi})
     except configio.ConfigError as e:
         raise TuneSpecError(f"{where}: {e}") from None
-    return Case(name=name, seeds=seeds, settings=settings, random=ranges, cfg=cfg)
+    bar = raw.get("bar")
+    if bar is not None:
+        if not isinstance(bar, list) or len(bar) != 2:
+            raise TuneSpecError(f"{where}: bar: expected [rms, worst step] (fractions), got {bar!r}")
+        bar = (float(_num(f"{where}: bar rms", bar[0], 1e-4, 1.0)),
+               float(_num(f"{where}: bar worst step", bar[1], 1e-4, 1.0)))
+    return Case(name=name, seeds=seeds, settings=settings, random=ranges, cfg=cfg, bar=bar)
 
 
 def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,

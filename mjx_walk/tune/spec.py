@@ -305,6 +305,11 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
         for k in c.settings:
             if k in names:
                 raise TuneSpecError(f"case {c.name!r} sets {k!r}, which is a searched gain")
+    if weights["speed_bar_miss"] == 0.0:
+        unused = [f"[objective] {k}" for k in BAR_KEYS if k in w] + [f"case {c.name!r} bar" for c in cases if c.bar]
+        if unused:
+            raise TuneSpecError(f"{', '.join(unused)}: a speed bar is set but [objective] speed_bar_miss "
+                                "is 0, so nothing reads it (give speed_bar_miss a weight)")
     spec = TuneSpec(name=title, description=desc, base=base, base_path=abs_base, gains=gains,
                     cases=cases, seed=seed, population=pop, generations=gens, sigma=sigma,
                     resample=resample, box_penalty=box_penalty, baseline=baseline, weights=weights,

@@ -13,8 +13,6 @@ ROOT = Path(__file__).resolve().parents[1]
 ROWS = ROOT / "docs" / "results" / "robust_gpu_20261223"
 
 
-
-
 def test_curve_counts_every_walker_as_the_rows_do(load_script):
     """Share up and worst-step median per slope value equal a direct count over the parquet chunks."""
     d = ROWS / "robust_slope_tuned"

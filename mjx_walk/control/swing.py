@@ -32,7 +32,7 @@ def apex_speed(v, y, height):
     ``height``: above the pivot (m).
     """
     e = v * v - G / jnp.maximum(height, 0.3) * y * y
-    before = jnp.where(e > 0.0, jnp.sqrt(jnp.maximum(e, 0.0)), 0.0)
+    before = jnp.sqrt(jnp.maximum(e, 0.0))  # 0 when it will not get over (e <= 0)
     return jnp.where(v > 0.0, jnp.where(y >= 0.0, v, before), 0.0)
 
 

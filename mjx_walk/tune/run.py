@@ -142,10 +142,11 @@ def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -
         a = np.asarray(results[key], np.float64)
         return np.clip(np.where(np.isfinite(a), a, TERM_CLIP), 0.0, TERM_CLIP).reshape(pop, w)
 
-    terms = {k: col(k).mean(axis=1) for k in OBJECTIVE_TERMS if k != "speed_bar_miss"}
+    per_walker = {k: col(k) for k in OBJECTIVE_TERMS if k != "speed_bar_miss"}
     bar_rms, bar_max = spec.walker_bars()  # per walker: its case's bar, else the spec's
-    terms["speed_bar_miss"] = speed_bar_miss(col("speed_err_rms"), col("speed_err_max"),
-                                             bar_rms[None, :], bar_max[None, :]).mean(axis=1)
+    per_walker["speed_bar_miss"] = speed_bar_miss(per_walker["speed_err_rms"], per_walker["speed_err_max"],
+                                                  bar_rms[None, :], bar_max[None, :])
+    terms = {k: v.mean(axis=1) for k, v in per_walker.items()}
     surv = sum(spec.weights.get(k, 0.0) * terms[k] for k in OBJECTIVE_TERMS)
     up = (lost == 0).all(axis=1)
     j = np.where(up, np.minimum(surv, J_FALL - 1e-3), J_FALL + 10.0 * lost.mean(axis=1))

@@ -33,6 +33,7 @@ from mjx_walk import aot, hand, metrics, robot, runtime, xla_cpu
 from mjx_walk.config import Config
 from mjx_walk.errors import UserError
 from mjx_walk.control.controller import ControlOutput, control_step
+from mjx_walk.control.frames import euler_zmyx_angles
 from mjx_walk.control.params import ControllerConfig, to_params
 from mjx_walk.control.state import SSP_HEEL, SSP_TOE, STAND, ControllerState, initial_state
 from mjx_walk.sensors import RobotIndex, Sensors, build_index, read_sensors
@@ -472,7 +473,7 @@ class Engine:
             f_push=out.f_push_actual, f_cmd=out.f_des, ssp=ssp,
             heel_on=s.heel_force[lead] > f_on, toe_on=s.toe_force[lead] > f_on,
             heel_toe=(ws.ctrl.phase == SSP_HEEL) & (cst.phase == SSP_TOE), leg_gap=s.leg_gap,
-            v=s.torso_com_vel[1])
+            v=s.torso_com_vel[1], pelvis_yaw=euler_zmyx_angles(s.pelvis_R)[0])
         acc = jax.tree.map(lambda new, old: jnp.where(ws.tick < n_end, new, old), acc, ws.acc)  # past the end: kept
         ws = WalkerState(data=d, ctrl=cst, acc=acc, tick=ws.tick + 1)
         return ws, (s, out, v_t, xfrc[self.idx.torso, :3])

@@ -48,6 +48,7 @@ class MetricAcc:
     v_bin_sum: jax.Array  # running sum of the current 10 ms bin
     v_avg_min: jax.Array  # 1 s moving-average torso speed band in the steady window, m/s
     v_avg_max: jax.Array
+    yaw_max: jax.Array  # largest |pelvis yaw| (heading from +Y) in the steady window, rad
     y0: jax.Array  # start Y of the torso, m
     y: jax.Array  # current Y, m
     t: jax.Array  # elapsed time, s
@@ -69,16 +70,18 @@ def init_acc(y0) -> MetricAcc:
                      pushes=jnp.zeros(3, jnp.int32), push_time_sum=z, impulse=z, impulse_cmd=z,
                      ssp_ticks=jnp.zeros(4, jnp.int32), heel_toe=i, leg_gap_min=z + 1.0,
                      v_inst_min=z + 1e9, v_inst_max=z - 1e9, v_bins=jnp.zeros(MOVAVG_BINS, jnp.float32),
-                     v_bin_sum=z, v_avg_min=z + 1e9, v_avg_max=z - 1e9,
+                     v_bin_sum=z, v_avg_min=z + 1e9, v_avg_max=z - 1e9, yaw_max=z - 1.0,
                      y0=jnp.asarray(y0, jnp.float32), y=jnp.asarray(y0, jnp.float32), t=z)
 
 
 def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len, capped, pushing,
                push_err, push_measured, f_lead, power, y, fallen, finite, steady_start,
                push_end, push_cause, push_time, f_push, f_cmd, ssp, heel_on, toe_on, heel_toe,
-               leg_gap, v) -> MetricAcc:
+               leg_gap, v, pelvis_yaw) -> MetricAcc:
     """Add one control tick (pure); ``tick`` counts control ticks from 0 (int).
 
+    ``pelvis_yaw``: the pelvis's heading error from the walking direction, rad (the twist of a
+    stance foot that spins under the hip-yaw torque shows here, not in the speed metrics).
     ``finite``: the state after this tick is finite and within bounds; a walker whose state is not
     is flagged ``diverged`` at ``t`` (also after a fall: its physics is no longer trustworthy).
     """
@@ -136,6 +139,7 @@ def update_acc(a: MetricAcc, *, t, dt, tick, new_step, v_step, vd_step, step_len
         v_bins=bins, v_bin_sum=jnp.where(bin_done, 0.0, bin_sum),
         v_avg_min=jnp.where(mov_ok, jnp.minimum(a.v_avg_min, mov), a.v_avg_min),
         v_avg_max=jnp.where(mov_ok, jnp.maximum(a.v_avg_max, mov), a.v_avg_max),
+        yaw_max=jnp.where(in_window, jnp.maximum(a.yaw_max, jnp.abs(pelvis_yaw)), a.yaw_max),
         y=jnp.where(alive, y, a.y),
         t=jnp.where(alive, t, a.t),
     )
@@ -155,7 +159,8 @@ METRICS = {
     "push_timer_share": "float", "push_time_mean": "float", "push_impulse_ratio": "float",
     "ssp_heel_share": "float", "ssp_toe_share": "float", "ssp_flat_share": "float",
     "heel_toe_per_step": "float", "leg_gap_min": "float", "speed_inst_min": "float",
-    "speed_inst_max": "float", "speed_1s_min": "float", "speed_1s_max": "float", "missing": "str",
+    "speed_inst_max": "float", "speed_1s_min": "float", "speed_1s_max": "float",
+    "pelvis_yaw_max": "float", "missing": "str",
 }
 _DTYPES = {"bool": bool, "int": np.int64, "float": np.float64, "time": np.float64, "str": object}
 
@@ -340,6 +345,7 @@ def summarize(acc, total_mass: float, dt: float, steady_start=None, t_end: float
         "speed_inst_max": where(band, a.v_inst_max),
         "speed_1s_min": where(mband, a.v_avg_min),
         "speed_1s_max": where(mband, a.v_avg_max),
+        "pelvis_yaw_max": where(a.yaw_max >= 0, a.yaw_max),
     }
     div = cols["diverged"]
     for k, kind in METRICS.items():  # a diverged walker's float metrics are withheld
@@ -379,6 +385,8 @@ def _missing(res: Results, i: int, steady_start: float, t_end: float | None) -> 
     if nan("speed_inst_min") or nan("speed_1s_min"):
         out.append("speed_inst_*, speed_1s_*: " + (window() if nan("speed_inst_min") else
                                                      "less than 1 s of the steady window walked"))
+    if nan("pelvis_yaw_max"):
+        out.append(f"pelvis_yaw_max: {window()}")
     if nan("push_dir_err_mean_deg"):
         out.append("push_dir_err_*: no tick pushed with the trailing foot loaded")
     if nan("push_timer_share"):

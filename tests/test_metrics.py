@@ -68,6 +68,21 @@ def test_speed_bands_from_frames(recorded):
         assert row["speed_1s_max"] == pytest.approx(mov[ok].max(), abs=1e-5)
 
 
+def test_pelvis_yaw_max_from_frames(recorded):
+    """pelvis_yaw_max (from the pelvis's rotation matrix, in the rollout) against the heading of
+    the root quaternion the frames hold, by the quaternion formula: a frame's qpos is the state
+    the next tick's sensors read."""
+    cfg, res = recorded
+    fr = res.frames
+    t_read = np.asarray(fr.t[:-1, 0])  # tick time of the sensors that read frame k's state
+    for w in range(2):
+        q = np.asarray(fr.qpos[:-1, w, 3:7], np.float64)  # w, x, y, z
+        yaw = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        win = t_read >= cfg.scenario.steady_window_start - 1e-6
+        assert win.sum() > 100
+        assert res.rows[w]["pelvis_yaw_max"] == pytest.approx(np.abs(yaw[win]).max(), abs=2e-5)
+
+
 def test_results_columns_rows_and_parquet_round_trip(tmp_path):
     """summarize's columns: one kind per metric, NaN where a count is 0, None for a time that
     does not apply in a row; a Parquet chunk read back is the same columns (nulls as NaN)."""
@@ -93,6 +108,7 @@ def test_results_columns_rows_and_parquet_round_trip(tmp_path):
     assert r0["t_fall"] is None and r1["t_fall"] == 0.5 and isinstance(r0["steps"], int)
     assert r1["speed_err_rms"] != r1["speed_err_rms"]  # NaN stays NaN in a row (null in JSON)
     assert "fell at 0.50 s, before the steady window" in r1["missing"] and r0["missing"].startswith("speed_inst_")
+    assert "pelvis_yaw_max: " in r0["missing"] and np.isnan(res["pelvis_yaw_max"]).all()  # no tick in the window
     spec = sweep.parse_spec('[[axis]]\nname = "controller.k1"\nvalues = [1.0, 2.0, 3.0]\n')
     pq.write_table(sweep.rows_table(spec, spec.walkers(), res, 0), tmp_path / "c.parquet")
     back = Results.from_arrow(pq.read_table(tmp_path / "c.parquet"))

@@ -142,9 +142,23 @@ def test_unit_box_maps_linear_and_log_gains_and_clips():
 
 
 # ------------------------------------------------------------------------------- objective
-def _row(fell=False, t_fall=None, rms=0.05, mx=0.1, cot=0.3, diverged=False, t_div=None):
+def _row(fell=False, t_fall=None, rms=0.05, mx=0.1, cot=0.3, diverged=False, t_div=None, yaw=0.02):
     return {"fell": fell, "t_fall": t_fall, "diverged": diverged, "t_diverged": t_div,
-            "speed_err_rms": rms, "speed_err_max": mx, "cost_of_transport": cot}
+            "speed_err_rms": rms, "speed_err_max": mx, "cost_of_transport": cot, "pelvis_yaw_max": yaw}
+
+
+def test_pelvis_yaw_term_ranks_a_twisting_gait_below_a_straight_one():
+    """pelvis_yaw_max (rad) is a survivors' term like the others: off unless weighted; weighted,
+    two candidates with the same speed errors rank by their walkers' mean largest pelvis yaw."""
+    assert parse_tune_spec(GAIN).weights["pelvis_yaw_max"] == 0.0
+    s = parse_tune_spec('[objective]\nspeed_err_rms = 1.0\npelvis_yaw_max = 0.5\n' + GAIN)
+    s = dataclasses.replace(s, population=2, cases=(dataclasses.replace(s.cases[0], seeds=2),))
+    rows = [_row(rms=0.01, yaw=0.4), _row(rms=0.01, yaw=0.5),  # twisting (the tuned sets at 0.8 m/s)
+            _row(rms=0.01, yaw=0.01), _row(rms=0.01, yaw=0.03)]  # straight (paper.toml there)
+    j = tune.objective(s, Results.from_rows(rows), np.ones(2, bool), np.zeros(2))["objective"]
+    np.testing.assert_allclose(j, [0.01 + 0.5 * 0.45, 0.01 + 0.5 * 0.02], atol=1e-12)
+    with pytest.raises(TuneSpecError, match="pelvis_yaw_max"):
+        parse_tune_spec('[objective]\npelvis_yaw_max = 2.0\n' + GAIN)
 
 
 def test_any_fall_ranks_below_any_walker_that_stays_up_then_time_then_speed():

@@ -9,9 +9,10 @@ any candidate whose walkers all stay up:
   scenario's time lost over its walkers, in (0, 1], so ``J`` in (10, 20]: the longer it walks,
   the better;
 - all up: ``J = w_rms * mean RMS step-speed error + w_max * mean worst-step error + w_cot * mean
-  cost of transport + w_bar * mean speed_bar_miss`` (each metric clipped to [0, 3], ``J`` kept
-  below 10; ``speed_bar_miss``, in [0, 1] a walker, is a soft count of the walkers outside the
-  speed bar);
+  cost of transport + w_bar * mean speed_bar_miss + w_yaw * mean pelvis_yaw_max`` (each metric
+  clipped to [0, 3], ``J`` kept below 10; ``speed_bar_miss``, in [0, 1] a walker, is a soft count
+  of the walkers outside the speed bar; ``pelvis_yaw_max``, rad, the largest heading error of the
+  pelvis in the steady window: a gait whose stance foot spins, twisting the pelvis, pays for it);
 - a candidate whose gains the config refuses (``ControllerConfig.validate``): ``J = 25``.
 
 CMA-ES searches ``u`` in the unit box per gain (``value = min + u (max - min)``, or the same on

@@ -25,7 +25,7 @@ FORMAT = "mjx_walk.tune/1"
 MAX_TUNE_WALKERS = 2 ** 17  # population x walkers per candidate, one batch
 _TOP = ("base", "name", "description", "tune", "settings", "objective", "gain", "case")
 _TUNE = ("seed", "population", "generations", "sigma", "resample", "box_penalty", "baseline")
-OBJECTIVE_TERMS = ("speed_err_rms", "speed_err_max", "cost_of_transport", "speed_bar_miss")
+OBJECTIVE_TERMS = ("speed_err_rms", "speed_err_max", "cost_of_transport", "speed_bar_miss", "pelvis_yaw_max")
 BAR_KEYS = ("bar_rms", "bar_max")  # the speed bar that speed_bar_miss measures against (fractions)
 BAR_DEFAULT = (0.015, 0.05)  # issue #13's bar: RMS step-speed error <= 1.5 %, worst step <= 5 %
 _GAIN = ("name", "min", "max", "log", "init")
@@ -265,7 +265,8 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     if not isinstance(baseline, bool):
         raise TuneSpecError(f"tune.baseline must be true or false, got {baseline!r}")
     w = _keys("[objective]", raw.get("objective", {}), OBJECTIVE_TERMS + BAR_KEYS)
-    weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0, "speed_bar_miss": 0.0}
+    weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0, "speed_bar_miss": 0.0,
+               "pelvis_yaw_max": 0.0}
     bar = dict(zip(BAR_KEYS, BAR_DEFAULT))
     for k, v in w.items():
         if k in BAR_KEYS:

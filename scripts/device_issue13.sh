@@ -14,7 +14,7 @@
 #   robust       sweeps/robust_*.toml (friction, masses, leg length, slope; or those named in $ROBUST),
 #                the same two, one after the other (nine processes at once on one H200 finished
 #                no sweep in 400 s, 2026-12-23)
-#   kvf          sweeps/kvf_speed.toml
+#   kvf          sweeps/kvf_speed.toml, the same two
 # configs/tuned.toml: taken from $OUT/tune_speed/tuned.toml when the tune ran in this call, else
 # from $TUNED (a tuned.toml brought back from an earlier call) or the committed file; its
 # `extends` is pointed at the same-named file in configs/.
@@ -50,8 +50,8 @@ for st in ${*:-tune range}; do
         ${TUNE_SETS:-} --out "$OUT/tune_speed" > "$OUT/tune_speed.log" 2>&1
       tail -25 "$OUT/tune_speed.log" | tee -a "$OUT/stages.log"
       use_tuned "$OUT/tune_speed/tuned.toml" ;;
-    range|push|pushphase|robust)
-      case $st in range) specs=speed_range ;; push) specs=push ;; pushphase) specs=push_phase ;;
+    range|push|pushphase|robust|kvf)
+      case $st in range) specs=speed_range ;; push) specs=push ;; pushphase) specs=push_phase ;; kvf) specs=kvf_speed ;;
         robust) specs=${ROBUST:-"robust_friction robust_torso_mass robust_leg_mass robust_leg_length robust_slope"} ;; esac
       for s in $specs; do
         for which in ${WHICH:-paper tuned}; do
@@ -62,9 +62,6 @@ for st in ${*:-tune range}; do
           tail -2 "$OUT/${s}_$which.log" | tee -a "$OUT/stages.log"
         done
       done ;;
-    kvf)
-      timeout -s INT $(tmo 200) python3 -m mjx_walk sweep sweeps/kvf_speed.toml --out "$OUT/kvf_speed" --quiet > "$OUT/kvf_speed.log" 2>&1
-      tail -2 "$OUT/kvf_speed.log" | tee -a "$OUT/stages.log" ;;
     *) stamp "unknown stage $st" ;;
   esac
   stamp "end $st rc=$?"

@@ -1,9 +1,16 @@
 """Our swing, landing and lateral laws against numpy references."""
 
+import dataclasses
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from mjx_walk import robot
 from mjx_walk.control import swing
+from mjx_walk.control.params import ControllerConfig, to_params
+from mjx_walk.sensors import build_index
 
 rng = np.random.default_rng(3)
 
@@ -172,3 +179,94 @@ def test_step_speed_blend_is_off_bitwise_at_zero():
     assert float(swing.step_speed(v_avg, v_apex, 1.0)) == pytest.approx(0.2)
     assert float(swing.step_speed(v_avg, v_apex, 0.5)) == pytest.approx(0.5 * (0.7131 + 0.2))
     assert float(swing.step_speed(v_avg, v_apex, 3.0)) == pytest.approx(0.2)
+
+
+def test_reach_depth_starts_where_the_swing_phase_ends():
+    """reach_depth is 0 while swing_progress < 1 and grows by reach_per_rad per rad of TAR after."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        tar0, span, sweep = rng.uniform(-0.3, 0.0), rng.uniform(0.0, 0.4), rng.uniform(0.05, 0.2)
+        tar_land, tar_now, k = tar0 + span, tar0 + rng.uniform(-0.1, 0.8), rng.uniform(0.0, 1.0)
+        s = float(swing.swing_progress(tar_now, tar0, tar_land, sweep))
+        depth = float(swing.reach_depth(tar_now, tar0, tar_land, sweep, k))
+        raw = (tar_now - tar0) / max(span, sweep)  # the unclipped phase
+        if raw <= 1.0:
+            assert depth == 0.0 and s <= 1.0
+        else:
+            assert s == 1.0
+            assert depth == pytest.approx(k * (raw - 1.0) * max(span, sweep), rel=1e-4, abs=1e-7)
+    z0 = swing.swing_target(1.0, jnp.zeros(3), 0.0, 0.3, 0.0, 0.07, 0.08)
+    z1 = swing.swing_target(1.0, jnp.zeros(3), 0.0, 0.3, 0.0, 0.07, 0.08, reach=0.02)
+    assert float(z0[2]) == pytest.approx(0.06) and float(z1[2] - z0[2]) == pytest.approx(-0.02)
+    mid = swing.swing_target(0.5, jnp.zeros(3), 0.0, 0.3, 0.0, 0.07, 0.08, reach=0.02)
+    assert np.array_equal(np.asarray(mid), np.asarray(swing.swing_target(0.5, jnp.zeros(3), 0.0, 0.3, 0.0, 0.07, 0.08)))
+
+
+@pytest.fixture(scope="module")
+def airborne_ssp():
+    """The robot held 5 cm above the floor (no contact: the phase stays), the left (stance) leg
+    behind the mass centre as late in a single support, the right (swing) leg ahead and bent."""
+    import mujoco
+    from mujoco import mjx
+    from mjx_walk.sensors import read_sensors
+    m = robot.build_model(robot.RobotParams(), robot.PhysicsParams(self_collision=False))
+    idx = build_index(m)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    d.qpos[idx.joint_qadr[idx.hip[0, 2]]] -= 0.25
+    d.qpos[idx.joint_qadr[idx.knee[0]]] += 0.5  # a stance sole higher than the swing leg's straight reach
+    d.qpos[idx.joint_qadr[idx.knee[1]]] += 0.4  # the right (swing) leg bent, clear of its reach limit
+    d.qpos[idx.joint_qadr[idx.hip[1, 2]]] += 0.3
+    d.qpos[2] += 0.05
+    mujoco.mj_forward(m, d)
+    mx = mjx.put_model(m, impl="jax")
+    s = jax.jit(lambda dx: read_sensors(idx, mx, dx))(mjx.put_data(m, d, impl="jax"))
+    return m, d, idx, s
+
+
+def _swing_ankle_target(scene, reach, tar0):
+    """The controller's swing-leg joint targets (from its PD torques at zero velocity) put through MuJoCo's kinematics: the right ankle, m."""
+    import mujoco
+    from mjx_walk.control.controller import control_step
+    from mjx_walk.control.state import SSP_HEEL, initial_state
+    m, d, idx, s = scene
+    kp = 1.0  # tau = kp (q_d - q) at qd = 0, far from the torque limits
+    cfg = dataclasses.replace(ControllerConfig(), swing_reach=reach, kp_swing=kp, kd_swing=0.0)
+    st = initial_state(150.0, stance=0, phase=SSP_HEEL).replace(
+        swing_tar0=jnp.float32(tar0), v_avg=jnp.float32(0.7), step=jnp.int32(4),
+        swing_p0=jnp.asarray(d.xanchor[idx.joint_id[idx.ankle_pitch[1]]], jnp.float32))
+    out, st2 = jax.jit(lambda p, st, s: control_step(p, st, s, jnp.float32(5.0), jnp.float32(0.7), idx, 1e-3))(
+        to_params(cfg), st, s)
+    assert int(st2.phase) == SSP_HEEL and int(st2.stance) == 0
+    tau = np.asarray(out.ctrl)
+    d2 = mujoco.MjData(m)
+    d2.qpos[:] = d.qpos
+    for j in (idx.hip[1, 1], idx.hip[1, 2], idx.knee[1]):
+        d2.qpos[idx.joint_qadr[j]] += tau[j] / kp
+    mujoco.mj_kinematics(m, d2)
+    return d2.xanchor[idx.joint_id[idx.ankle_pitch[1]]].copy(), float(out.swing_s)
+
+
+def test_swing_reach_lowers_the_ankle_past_the_landing_tar_in_mujoco(airborne_ssp):
+    """swing_reach on: past the swing's end the commanded leg (MuJoCo kinematics) puts the ankle
+    lower by reach x TAR past the end; before the end, and with the switch off, nothing changes."""
+    m, d, idx, s = airborne_ssp
+    p = ControllerConfig()
+    tar = float(swing.tar(s.torso_com, s.heel_pos[0]))
+    h = float(s.torso_com[2] - s.heel_pos[0][2])
+    tar_land = float(swing.landing_tar(swing.step_length(0.7, p.step_length0, p.step_length_gain,
+                                                         p.step_length_max), h))
+    tar0 = tar_land - 0.3  # the sweep ended at tar_land; TAR is past it by tar - tar_land
+    past = tar - tar_land
+    assert past > 0.03, past
+    a_off, s_off = _swing_ankle_target(airborne_ssp, 0.0, tar0)
+    for reach in (0.05, 0.1):
+        a_on, s_on = _swing_ankle_target(airborne_ssp, reach, tar0)
+        assert s_off == s_on == 1.0
+        assert a_on[2] - a_off[2] == pytest.approx(-reach * past, rel=0.05)
+        assert np.hypot(*(a_on - a_off)[:2]) < 1e-3
+    # before the sweep's end (s < 1): bitwise the same with the switch on
+    tar0 = tar - 0.06  # the sweep (>= swing_min_sweep, 0.12 rad) ends after TAR now
+    b_off, s1 = _swing_ankle_target(airborne_ssp, 0.0, tar0)
+    b_on, s2 = _swing_ankle_target(airborne_ssp, 0.1, tar0)
+    assert s1 == s2 and s1 < 1.0 and np.array_equal(b_off, b_on)

@@ -50,6 +50,7 @@ class Tick:
     length: jax.Array  # step length from the speed law, m
     tar_land: jax.Array  # TAR at which the swing lands, rad
     s_swing: jax.Array  # swing phase in [0, 1] (0 in double support)
+    reach: jax.Array  # how far the swing foot reaches below its landing target past s = 1 (swing_reach), m
     f_lead: jax.Array  # leading-foot normal force, N
     f_des: jax.Array  # push magnitude commanded now, N
     direction: jax.Array  # (3,) P -> O unit vector, eq. (6)
@@ -117,7 +118,7 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
                                          s.heel_pos[lead][1] + idx.heel_to_ankle)
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(k.s_swing, k.swing_p0, x_land, y_land, ground, idx.ankle_height,
-                                p.swing_height, p.swing_xy_end)
+                                p.swing_height, p.swing_xy_end, k.reach)
     target = swing.passing_clearance(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
                                      p.swing_width_min, idx.heel_to_ankle + idx.toe_to_ankle)
     # stall_repush, lateral_catch: down at the lateral landing point, sagittally where the ankle is now
@@ -315,6 +316,8 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         tar=tar_lead, length=length, tar_land=tar_land,
         s_swing=jnp.where(in_double, 0.0, swing.swing_progress(tar_lead, st.swing_tar0, tar_land,
                                                                 p.swing_min_sweep)),
+        reach=jnp.where(in_double, 0.0, swing.reach_depth(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep,
+                                                          p.swing_reach)),
         f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, push_force(p, st), 0.0), direction=direction,
         side_sign=jnp.where(other == 0, -1.0, 1.0),
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),

@@ -58,6 +58,7 @@ class ControllerConfig:
     catch_offset: float = 0.12  # lateral_catch: that distance, m
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
+    swing_reach: float = 0.0  # once the swing phase has ended (s = 1) without touchdown, the ankle target goes on down by this much per rad of TAR past the landing TAR, m/rad (0: off, the target stays 1 cm below the floor)
     swing_width_min: float = 0.0  # while the feet overlap fore-aft, the swing ankle target at least this far to the swing side of the stance sole, m (0: off)
     k_yaw_swing: float = 0.0  # swing hip yaw target per rad of pelvis yaw (world), keeps the foot pointing ahead
     # Lateral balance (ours): landing at the capture point plus a step width.
@@ -130,6 +131,8 @@ class ControllerConfig:
             raise ValueError(f"stand_shift_time must be > 0 s, got {self.stand_shift_time}")
         if self.step_speed_apex > 1.0:
             raise ValueError(f"step_speed_apex is a weight within [0, 1], got {self.step_speed_apex}")
+        if self.swing_reach > 2.0:
+            raise ValueError(f"swing_reach must be within [0, 2] m per rad of TAR, got {self.swing_reach}")
         if self.repush_tar > 0.3:
             raise ValueError(f"repush_tar must be within [0, 0.3] rad, got {self.repush_tar}")
         if self.step_length_max < 0.05:

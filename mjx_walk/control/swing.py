@@ -81,19 +81,33 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     return x, y
 
 
-def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance, xy_end=1.0):
+def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance, xy_end=1.0, reach=0.0):
     """Swing ankle target along the TAR phase s: smooth in X/Y, a sine arch in Z, then down (m).
 
     The horizontal smoothstep finishes at s = ``xy_end`` (<= 1) so the PD-tracked foot is over its
-    landing point before the arch brings it down at s = 1.
+    landing point before the arch brings it down at s = 1. From s = 1 the target is 1 cm below the
+    floor and ``reach`` (m, >= 0) further down: a foot that has not touched down goes on reaching
+    for the floor (``reach_depth``).
     """
     u = jnp.clip(s / jnp.maximum(xy_end, 0.1), 0.0, 1.0)
     w = u * u * (3.0 - 2.0 * u)  # smoothstep
     x = p0[0] + (x_land - p0[0]) * w
     y = p0[1] + (y_land - p0[1]) * w
     arch = jnp.sin(jnp.pi * (0.2 + 0.8 * s))
-    z = jnp.where(s < 1.0, ground_z + ankle_height + clearance * arch, ground_z + ankle_height - 0.01)
+    z = jnp.where(s < 1.0, ground_z + ankle_height + clearance * arch, ground_z + ankle_height - 0.01 - reach)
     return jnp.stack([x, y, z])
+
+
+def reach_depth(tar_now, tar0, tar_land, min_sweep, reach_per_rad):
+    """How far below its landing target a swing foot that has not touched down reaches (m, ours):
+    ``reach_per_rad`` (m/rad) per rad of TAR past the end of the swing's sweep (``swing_progress``).
+
+    The swing ends on TAR, not on contact: a leg shorter than the controller's model, or a floor
+    lower than the stance foot's, leaves the foot hanging above the floor at s = 1 while the walker
+    tips on over its stance foot. Reaching on along TAR keeps the phase variable the clock.
+    """
+    tar_end = tar0 + jnp.maximum(tar_land - tar0, min_sweep)
+    return reach_per_rad * jnp.maximum(tar_now - tar_end, 0.0)
 
 
 def passing_clearance(target, swing_sole, stance_sole, side_sign, width_min, overlap):

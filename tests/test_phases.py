@@ -261,3 +261,21 @@ def test_lateral_catch_lands_before_tar_says_so(idx):
     st = run(p, st, contact, 0.32, idx, swing_s=0.2)
     assert int(st.phase) == LIP and int(st.stance) == 1 and int(st.step) == 1 and not bool(st.catch)
     assert int(run(params(min_swing_time=0.15), st0, contact, 0.32, idx, swing_s=0.2).phase) == SSP_HEEL
+
+
+def test_swing_hurry_latches_on_the_lateral_capture_point_until_touchdown(idx):
+    """swing_hurry_time: the same capture point as lateral_catch (0.166 m past the stance sole
+    here, worked out by hand) past hurry_offset latches ``hurry`` in the single support; inside
+    the offset or with the switch off it stays clear; the touchdown clears it."""
+    drift = dict(com=[0.0, 0.0, 0.9], torso_com_vel=[0.3, 0.7, 0.0], heel_force=[250.0, 0.0])
+    st0 = initial_state(100.0).replace(t_phase=jnp.float32(0.0))
+    p = params(swing_hurry_time=0.25, hurry_offset=0.15, min_swing_time=0.15, f_contact=30.0)
+    st = run(p, st0, sensors(**drift), 0.05, idx, swing_s=0.1)
+    assert bool(st.hurry) and int(st.phase) == SSP_HEEL and not bool(st.catch)
+    assert not bool(run(params(swing_hurry_time=0.25, hurry_offset=0.17), st0, sensors(**drift), 0.05, idx).hurry)
+    assert not bool(run(params(hurry_offset=0.15), st0, sensors(**drift), 0.05, idx).hurry)  # off
+    back = sensors(**{**drift, "torso_com_vel": [-0.3, 0.7, 0.0]})  # the capture point back inside
+    assert bool(run(p, st, back, 0.1, idx, swing_s=0.4).hurry)  # latched
+    contact = sensors(**{**drift, "heel_force": [250.0, 60.0]})
+    st = run(p, st, contact, 0.2, idx, swing_s=0.8)
+    assert int(st.phase) == LIP and int(st.stance) == 1 and not bool(st.hurry)

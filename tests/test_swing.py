@@ -270,3 +270,14 @@ def test_swing_reach_lowers_the_ankle_past_the_landing_tar_in_mujoco(airborne_ss
     b_off, s1 = _swing_ankle_target(airborne_ssp, 0.0, tar0)
     b_on, s2 = _swing_ankle_target(airborne_ssp, 0.1, tar0)
     assert s1 == s2 and s1 < 1.0 and np.array_equal(b_off, b_on)
+
+
+def test_hurried_progress_runs_on_the_clock_only_when_hurried():
+    """A hurried swing's phase is the later of TAR's and the clock's (t / hurry_time, clipped);
+    unhurried, or with the switch off (0 s), it is TAR's, bit for bit."""
+    for _ in range(100):
+        s_tar, t, T = rng.uniform(0, 1), rng.uniform(0, 0.6), rng.uniform(0.1, 0.4)
+        want = max(s_tar, min(t / T, 1.0))
+        assert float(swing.hurried_progress(s_tar, t, True, T)) == pytest.approx(want, rel=1e-6)
+        assert float(swing.hurried_progress(s_tar, t, False, T)) == np.float32(s_tar)
+        assert float(swing.hurried_progress(s_tar, t, True, 0.0)) == np.float32(s_tar)

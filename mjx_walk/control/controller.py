@@ -298,7 +298,8 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
                                p.step_length0, p.step_length_gain, p.step_length_max)
     tar_land = swing.landing_tar(length, h_lead)
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
-    s_swing = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)
+    s_swing = swing.hurried_progress(swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep),
+                                     t - st.t_phase, st.hurry, p.swing_hurry_time)
     st = update_phase(p, st, s, t, v_target, tar_lead, s_swing, idx, dt)
 
     lead = st.stance
@@ -314,8 +315,9 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         lead=lead, other=other, phase=st.phase,
         trailing=(st.phase == LIP) | pushing | standing, pushing=pushing, standing=standing,
         tar=tar_lead, length=length, tar_land=tar_land,
-        s_swing=jnp.where(in_double, 0.0, swing.swing_progress(tar_lead, st.swing_tar0, tar_land,
-                                                                p.swing_min_sweep)),
+        s_swing=jnp.where(in_double, 0.0, swing.hurried_progress(
+            swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep),
+            t - st.t_phase, st.hurry, p.swing_hurry_time)),
         reach=jnp.where(in_double, 0.0, swing.reach_depth(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep,
                                                           p.swing_reach)),
         f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, push_force(p, st), 0.0), direction=direction,

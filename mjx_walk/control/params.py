@@ -56,6 +56,8 @@ class ControllerConfig:
     repush_tar: float = 0.04  # stall_repush: the re-push runs until TAR over the stance heel reaches this, rad
     lateral_catch: float = 0.0  # switch (not the paper's): > 0.5 lands the swing foot now, before TAR says so, when the lateral capture point runs past the stance sole toward the swing side by catch_offset
     catch_offset: float = 0.12  # lateral_catch: that distance, m
+    swing_hurry_time: float = 0.0  # switch (not the paper's): > 0 once the lateral capture point runs past the stance sole toward the swing side by hurry_offset, the swing phase runs at least at (time since lift-off) / this, s, so the foot lands that soon (0: off, the swing on TAR alone)
+    hurry_offset: float = 0.15  # swing_hurry_time: that distance, m
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     swing_reach: float = 0.0  # once the swing phase has ended (s = 1) without touchdown, the ankle target goes on down by this much per rad of TAR past the landing TAR, m/rad (0: off, the target stays 1 cm below the floor)
@@ -131,6 +133,8 @@ class ControllerConfig:
             raise ValueError(f"stand_shift_time must be > 0 s, got {self.stand_shift_time}")
         if self.step_speed_apex > 1.0:
             raise ValueError(f"step_speed_apex is a weight within [0, 1], got {self.step_speed_apex}")
+        if 0.0 < self.swing_hurry_time < 0.1:
+            raise ValueError(f"swing_hurry_time must be 0 (off) or >= 0.1 s (a swing cannot land sooner), got {self.swing_hurry_time}")
         if self.swing_reach > 2.0:
             raise ValueError(f"swing_reach must be within [0, 2] m per rad of TAR, got {self.swing_reach}")
         if self.repush_tar > 0.3:

@@ -23,6 +23,14 @@ from mjx_walk.control.state import (DSP, LIP, PUSH_END_LIFTOFF, PUSH_END_TAR, PU
                                     PUSH_RUNNING, SSP_HEEL, SSP_TOE, STAND, ControllerState)
 
 
+def lateral_capture_offset(s, lead):
+    """How far the lateral capture point x + vx sqrt(h/g) is past the stance sole toward the swing
+    side (m, > 0: outside the stance foot, where the swing foot must catch it; ours)."""
+    cp_x = s.com[0] + s.torso_com_vel[0] * jnp.sqrt(jnp.maximum(s.com[2] - s.sole_pos[lead][2], 0.3) / swing_law.G)
+    side = jnp.where(lead == 0, 1.0, -1.0)  # X sign of the swing leg's side (the other leg)
+    return side * (cp_x - s.sole_pos[lead][0])
+
+
 def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx, dt) -> ControllerState:
     """Advance the phase machine one control tick (pure; every branch is a ``jnp.where``)."""
     lead = st.stance
@@ -49,11 +57,13 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     relanded = on_stall & in_ssp & st.reland & (f_other > p.f_contact)
     # lateral_catch (not the paper's): the lateral capture point (the landing law's) has run past
     # the stance sole toward the swing side by catch_offset: the swing foot lands now (a step).
-    cp_x = s.com[0] + s.torso_com_vel[0] * jnp.sqrt(jnp.maximum(s.com[2] - s.sole_pos[lead][2], 0.3) / swing_law.G)
-    side = jnp.where(other == 0, -1.0, 1.0)  # X sign of the swing leg's side
+    cp_off = lateral_capture_offset(s, lead)
     catch_now = ((p.lateral_catch > 0.5) & in_ssp & ~st.catch & ~reland & (t_in > p.min_swing_time)
-                 & (side * (cp_x - s.sole_pos[lead][0]) > p.catch_offset))
+                 & (cp_off > p.catch_offset))
     catch = st.catch | catch_now
+    # swing_hurry_time (not the paper's): the same capture point past hurry_offset makes this
+    # swing run on the clock as well as on TAR (controller.swing_phase), latched until touchdown.
+    hurry = st.hurry | ((p.swing_hurry_time > 0.0) & in_ssp & (cp_off > p.hurry_offset))
     touchdown = (touchdown | (in_ssp & st.catch & (t_in > p.min_swing_time) & (f_other > p.f_contact))) \
         & ~st.reland & ~stall
 
@@ -143,4 +153,5 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
         tar_push0=jnp.where(lip_done | start | relanded, tar_lead, st.tar_push0),
         reland=reland & ~liftoff & ~stand,
         catch=catch & ~touchdown & ~stand,
+        hurry=hurry & ~touchdown & ~stand,
     )

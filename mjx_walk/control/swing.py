@@ -59,6 +59,13 @@ def swing_progress(tar_now, tar0, tar_land, min_sweep=0.05):
     return jnp.clip((tar_now - tar0) / jnp.maximum(tar_land - tar0, min_sweep), 0.0, 1.0)
 
 
+def hurried_progress(s_tar, t_swing, hurry, hurry_time):
+    """Swing phase of a hurried swing (ours, ``swing_hurry_time``): at least ``t_swing`` (s since
+    lift-off) / ``hurry_time`` (s) while ``hurry``, else the TAR phase ``s_tar`` unchanged."""
+    s_clock = jnp.clip(t_swing / jnp.maximum(hurry_time, 1e-3), 0.0, 1.0)
+    return jnp.where(hurry & (hurry_time > 0.0), jnp.maximum(s_tar, s_clock), s_tar)
+
+
 def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None, stance_ankle_y=None):
     """Sagittal and lateral landing target of the swing ankle (world X, Y), m.
 

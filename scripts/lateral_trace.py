@@ -6,7 +6,7 @@ swing side, and both feet's X.
 
     python scripts/lateral_trace.py RUN_DIR [--walker 0] [--from 9.8] [--to 11.5] [--every 0.05]
 
-Used for the sideways pushes (docs/results.md, "A hurried swing"): a catching step that lands
+Used for the sideways pushes (docs/results.md, "A swing that reaches for the floor, and a hurried swing"): a catching step that lands
 inside the capture point shows as "past" still > 0 after the touchdown.
 """
 

@@ -62,7 +62,7 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
                  & (cp_off > p.catch_offset))
     catch = st.catch | catch_now
     # swing_hurry_time (not the paper's): the same capture point past hurry_offset makes this
-    # swing run on the clock as well as on TAR (controller.swing_phase), latched until touchdown.
+    # swing run on the clock as well as on TAR (swing.hurried_progress), latched until touchdown.
     hurry = st.hurry | ((p.swing_hurry_time > 0.0) & in_ssp & (cp_off > p.hurry_offset))
     touchdown = (touchdown | (in_ssp & st.catch & (t_in > p.min_swing_time) & (f_other > p.f_contact))) \
         & ~st.reland & ~stall

@@ -464,3 +464,24 @@ def test_objective_plot_of_a_tune_where_every_candidate_fell_lays_out(tmp_path, 
     for t in ax.texts:
         e = t.get_window_extent(r)
         assert box.y0 <= e.y0 and e.y1 <= box.y1, t.get_text()
+
+
+def test_a_resume_survives_a_field_the_code_gained_at_its_default_only():
+    """resume_mismatch: the same digest resumes; so does a manifest recorded before a controller
+    field existed (its base_fields lack it) while the field is at its default; a recorded field
+    that changed, a new field set away from its default, another spec text, or a manifest without
+    base_fields (then only the digest can tell) are refused, naming the difference."""
+    sp = spec()
+    fields = sp.base_fields()
+    assert fields["controller.k2"] == sp.base.controller.k2 and "controller.swing_reach" in fields
+    assert sp.resume_mismatch({"digest": sp.digest()}) is None
+    older = {k: v for k, v in fields.items() if k != "controller.swing_reach"}
+    man = {"digest": "0123456789abcdef", "spec": sp.text, "base_fields": older}
+    assert sp.resume_mismatch(man) is None
+    why = sp.resume_mismatch({**man, "base_fields": {**older, "controller.k2": fields["controller.k2"] + 1.0}})
+    assert why and "controller.k2" in why
+    set_new = parse_tune_spec(CPU, overrides=("controller.swing_reach=0.3",))
+    why = set_new.resume_mismatch(man)
+    assert why and "controller.swing_reach (new, 0.3" in why
+    assert "text differs" in sp.resume_mismatch({**man, "spec": sp.text + "\n# edited"})
+    assert "does not record" in sp.resume_mismatch({"digest": "0123456789abcdef", "spec": sp.text})

@@ -357,12 +357,14 @@ def run_tune(spec: TuneSpec, out_dir: str | os.PathLike, resume: bool = False, e
     try:
         if resume:
             man = rdir.read_manifest()
-            if man.get("digest") != digest:
-                raise TuneError(f"{out} holds another tune (spec digest {man.get('digest')}, this "
-                                f"spec {digest}); use another --out")
+            why = spec.resume_mismatch(man)
+            if why:
+                raise TuneError(f"{out} holds another tune ({why}); use another --out")
+            man.setdefault("base_fields", spec.base_fields())
         else:
             man = {"format": FORMAT, "name": spec.name, "description": spec.description,
                    "digest": digest, "spec": spec.text, "base_path": spec.base_path,
+                   "base_fields": spec.base_fields(),
                    "overrides": list(spec.overrides),
                    "gains": [dataclasses.asdict(g) for g in spec.gains],
                    "cases": [{"name": c.name, "seeds": c.seeds, "set": c.settings,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 import os
 import tomllib
@@ -128,6 +129,46 @@ class TuneSpec:
         h = hashlib.sha256(self.text.encode())
         h.update(repr(self.base).encode())
         return h.hexdigest()[:16]
+
+    def base_fields(self) -> dict:
+        """The resolved base config, flat: dotted name -> JSON-plain value (a manifest keeps it)."""
+        return _flat(json.loads(json.dumps(configio.to_dict(self.base))))
+
+    def resume_mismatch(self, man: dict) -> str | None:
+        """Why the tune recorded in manifest ``man`` cannot be continued with this spec (None: it can).
+
+        The same digest resumes. So does a manifest of the same spec text whose recorded base
+        config (``base_fields``) this base matches field for field, where every field the code has
+        gained since is at its default: a field added with its default is the code's old
+        behaviour (the project's rule for new switches), so adding one does not orphan a tune.
+        """
+        if man.get("digest") == self.digest():
+            return None
+        why = f"spec digest {man.get('digest')}, this spec {self.digest()}"
+        if man.get("spec") != self.text:
+            return why + ": the spec's text differs"
+        old = man.get("base_fields")
+        if not isinstance(old, dict):
+            return why + ": the base config differs (this tune's manifest does not record its fields)"
+        now = self.base_fields()
+        default = _flat(json.loads(json.dumps(configio.to_dict(Config()))))
+        changed = [k for k, v in old.items() if now.get(k, v) != v or k not in now]
+        added = [k for k in now if k not in old and now[k] != default.get(k)]
+        if changed or added:
+            return why + ": base config fields differ: " + ", ".join(
+                [f"{k} (was {old[k]!r}, now {now.get(k, '<gone>')!r})" for k in changed[:5]]
+                + [f"{k} (new, {now[k]!r}, not its default {default.get(k)!r})" for k in added[:5]])
+        return None
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 # ---------------------------------------------------------------------------------- the spec

@@ -288,6 +288,12 @@ def push_force(p, st: ControllerState):
     return jnp.where((st.step == 0) & (p.f_start > 0.0), p.f_start, st.f_push)
 
 
+def swing_phase(p, st: ControllerState, tar_lead, tar_land, t):
+    """The swing phase s in [0, 1]: TAR's (``swing_progress``), or a hurried swing's (``hurried_progress``)."""
+    s_tar = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)
+    return swing.hurried_progress(s_tar, t - st.t_phase, st.hurry, p.swing_hurry_time)
+
+
 def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotIndex, dt):
     """One control tick of the paper's controller (pure)."""
     # Swing phase from TAR for the touchdown test, before the phase update.
@@ -298,9 +304,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
                                p.step_length0, p.step_length_gain, p.step_length_max)
     tar_land = swing.landing_tar(length, h_lead)
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
-    s_swing = swing.hurried_progress(swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep),
-                                     t - st.t_phase, st.hurry, p.swing_hurry_time)
-    st = update_phase(p, st, s, t, v_target, tar_lead, s_swing, idx, dt)
+    st = update_phase(p, st, s, t, v_target, tar_lead, swing_phase(p, st, tar_lead, tar_land, t), idx, dt)
 
     lead = st.stance
     other = 1 - lead
@@ -315,9 +319,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         lead=lead, other=other, phase=st.phase,
         trailing=(st.phase == LIP) | pushing | standing, pushing=pushing, standing=standing,
         tar=tar_lead, length=length, tar_land=tar_land,
-        s_swing=jnp.where(in_double, 0.0, swing.hurried_progress(
-            swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep),
-            t - st.t_phase, st.hurry, p.swing_hurry_time)),
+        s_swing=jnp.where(in_double, 0.0, swing_phase(p, st, tar_lead, tar_land, t)),
         reach=jnp.where(in_double, 0.0, swing.reach_depth(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep,
                                                           p.swing_reach)),
         f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, push_force(p, st), 0.0), direction=direction,

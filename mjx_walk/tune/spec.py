@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import math
 import os
 import tomllib
@@ -132,7 +131,7 @@ class TuneSpec:
 
     def base_fields(self) -> dict:
         """The resolved base config, flat: dotted name -> JSON-plain value (a manifest keeps it)."""
-        return _flat(json.loads(json.dumps(configio.to_dict(self.base))))
+        return sweep.flatten(configio.to_dict(self.base))
 
     def resume_mismatch(self, man: dict) -> str | None:
         """Why the tune recorded in manifest ``man`` cannot be continued with this spec (None: it can).
@@ -151,8 +150,8 @@ class TuneSpec:
         if not isinstance(old, dict):
             return why + ": the base config differs (this tune's manifest does not record its fields)"
         now = self.base_fields()
-        default = _flat(json.loads(json.dumps(configio.to_dict(Config()))))
-        changed = [k for k, v in old.items() if now.get(k, v) != v or k not in now]
+        default = sweep.flatten(configio.to_dict(Config()))
+        changed = [k for k, v in old.items() if k not in now or now[k] != v]
         added = [k for k in now if k not in old and now[k] != default.get(k)]
         if changed or added:
             return why + ": base config fields differ: " + ", ".join(
@@ -160,15 +159,6 @@ class TuneSpec:
                 + [f"{k} (new, {now[k]!r}, not its default {default.get(k)!r})" for k in added[:5]])
         return None
 
-
-def _flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
 
 
 # ---------------------------------------------------------------------------------- the spec

@@ -279,3 +279,31 @@ def test_swing_hurry_latches_on_the_lateral_capture_point_until_touchdown(idx):
     contact = sensors(**{**drift, "heel_force": [250.0, 60.0]})
     st = run(p, st, contact, 0.2, idx, swing_s=0.8)
     assert int(st.phase) == LIP and int(st.stance) == 1 and not bool(st.hurry)
+    # hurry_offset < 0: every swing, the capture point anywhere (here 0.1 m inside the stance sole)
+    inside = sensors(**{**drift, "com": [-0.2, 0.0, 0.9], "torso_com_vel": [0.0, 0.7, 0.0]})
+    assert bool(run(params(swing_hurry_time=0.5, hurry_offset=-1.0), st0, inside, 0.05, idx).hurry)
+    assert not bool(run(params(swing_hurry_time=0.5, hurry_offset=0.0), st0, inside, 0.05, idx).hurry)
+
+
+def test_repush_eq3_closes_a_step_for_eq3_at_the_re_landing(idx):
+    """stall_repush with repush_eq3: the re-landing updates f(i) by eq. (3) from the speed error
+    since the last touchdown (numpy reference from the paper's formula; below eq. (5)'s cap here),
+    and the step's speed bookkeeping restarts there, with no step counted. Without repush_eq3 the
+    re-push keeps f(i-1)."""
+    k1, k2, f_prev, e_before = 150.0, 30.0, 100.0, 0.02
+    slow = dict(torso_com=[0.0, 0.03, 1.05], torso_com_vel=[0.0, 0.2, 0.0], heel_force=[250.0, 0.0])
+    base = dict(stall_repush=1.0, stall_speed=0.08, min_swing_time=0.15, f_contact=30.0, k1=k1, k2=k2, f_min=0.0)
+    st0 = initial_state(f_prev).replace(t_phase=jnp.float32(0.0), t_step=jnp.float32(0.0),
+                                        y_step=jnp.float32(-0.1), e1=jnp.float32(e_before), reland=jnp.asarray(True))
+    vd_sum = 0.7 * (0.4 - DT)
+    st0 = st0.replace(vd_sum=jnp.float32(vd_sum))
+    down = sensors(**{**slow, "heel_force": [250.0, 60.0]})
+    on = run(params(**base, repush_eq3=1.0), st0, down, 0.4, idx, swing_s=0.3)
+    off = run(params(**base), st0, down, 0.4, idx, swing_s=0.3)
+    assert int(on.phase) == DSP and bool(on.pushing) and int(on.stance) == 0 and int(on.step) == 0
+    v_a = (0.03 - (-0.1)) / 0.4  # 0.325 m/s since the last touchdown
+    e_last = (vd_sum + 0.7 * DT) / 0.4 - v_a
+    assert float(on.f_push) == pytest.approx(f_prev + (k1 + k2) * e_last - k2 * e_before, rel=1e-4)
+    assert float(on.e1) == pytest.approx(e_last, rel=1e-4) and not bool(on.cap_active)
+    assert float(on.t_step) == pytest.approx(0.4) and float(on.y_step) == pytest.approx(0.03)
+    assert float(off.f_push) == pytest.approx(f_prev) and float(off.t_step) == 0.0

@@ -281,3 +281,31 @@ def test_hurried_progress_runs_on_the_clock_only_when_hurried():
         assert float(swing.hurried_progress(s_tar, t, True, T)) == pytest.approx(want, rel=1e-6)
         assert float(swing.hurried_progress(s_tar, t, False, T)) == np.float32(s_tar)
         assert float(swing.hurried_progress(s_tar, t, True, 0.0)) == np.float32(s_tar)
+
+
+def test_step_capture_lands_where_the_integrated_pendulum_gets_over():
+    """step_capture = k: the sagittal landing point is at most k v sqrt(h/g) ahead of the mass
+    centre. A linear inverted pendulum (integrated here) pivoting on that point carries the mass
+    centre over it for k < 1 and stops short for k > 1 (k = 1 is the capture point); a landing
+    short of the cap is left alone, 0 is off bit for bit, and the cap never puts the foot nearer
+    the stance ankle than the law's floor."""
+    p = to_params(ControllerConfig(step_length0=0.3, step_length_gain=0.0))  # the law asks for 0.3 m
+    com = jnp.array([0.0, 0.0, 0.85])
+    ankle_y = -0.1
+    for v in (0.15, 0.3, 0.6):
+        over = {}
+        for k in (0.8, 1.2):
+            pk = dataclasses.replace(p, step_capture=jnp.float32(k))
+            _, y = swing.landing_point(com, jnp.array([0.0, v, 0.0]), 0.3, v, v, 1.0, 0.0, pk, 0.0, ankle_y)
+            y_cap = k * v * np.sqrt(0.85 / 9.81)
+            assert float(y) == pytest.approx(min(ankle_y + 0.3, max(y_cap, ankle_y + swing.STEP_FLOOR)), abs=1e-6)
+            over[k] = _pendulum_over(v, -(float(y) - float(com[1])), 0.85, stiff=False) > 0.0
+        assert over[0.8] and not over[1.2], (v, over)
+    _, y_off = swing.landing_point(com, jnp.array([0.0, 0.15, 0.0]), 0.3, 0.15, 0.15, 1.0, 0.0, p, 0.0, ankle_y)
+    assert float(y_off) == pytest.approx(ankle_y + 0.3)  # off: the law's step
+    slow = dataclasses.replace(p, step_capture=jnp.float32(0.8))
+    _, y_stop = swing.landing_point(com, jnp.array([0.0, 0.0, 0.0]), 0.3, 0.0, 0.0, 1.0, 0.0, slow, 0.0, ankle_y)
+    assert float(y_stop) == pytest.approx(0.0)  # stopped: under the mass centre
+    behind = jnp.array([0.0, -0.2, 0.85])  # the mass centre behind the stance ankle
+    _, y_floor = swing.landing_point(behind, jnp.array([0.0, 0.1, 0.0]), 0.3, 0.1, 0.1, 1.0, 0.0, slow, 0.0, ankle_y)
+    assert float(y_floor) == pytest.approx(ankle_y + swing.STEP_FLOOR)  # the law's floor, not behind it

@@ -49,15 +49,17 @@ class ControllerConfig:
     step_length_gain: float = 0.16  # extra step length per m/s of average speed, s
     step_length_max: float = 0.8  # ceiling of the step-length law, m
     k_speed_place: float = 0.0  # switch (not the paper's): landing shift per m/s of speed above target, a second speed loop, s (0: off)
+    step_capture: float = 0.0  # switch (ours, not the paper's): the sagittal landing point at most this share of the linear-inverted-pendulum capture distance v sqrt(h/g) ahead of the mass centre, so a slowed walker steps short enough to get over its new heel (< 1), never under the step law's floor ahead of the stance ankle (0: off)
     land_from_com: float = 0.0  # switch (not the paper's): > 0.5 lands half a step ahead of the mass centre instead of one step ahead of the stance ankle
     step_speed_apex: float = 0.0  # switch (not the paper's): weight in [0, 1] of the pendulum's apex speed (now) against the last step's average speed in the step-length law (0: off)
     stall_repush: float = 0.0  # switch (not the paper's): > 0.5 puts the swing foot back down where it is when the pendulum will not carry the walker over the stance heel, and that foot pushes again (the same stance)
     stall_speed: float = 0.08  # stall_repush: apex speed below which the single support has stalled, m/s
     repush_tar: float = 0.04  # stall_repush: the re-push runs until TAR over the stance heel reaches this, rad
+    repush_eq3: float = 0.0  # stall_repush: > 0.5 makes the re-landing close a step for eq. (3) (the push force updated from the speed error since the last touchdown, as at a touchdown; not counted as a step), else the re-push keeps the last f(i)
     lateral_catch: float = 0.0  # switch (not the paper's): > 0.5 lands the swing foot now, before TAR says so, when the lateral capture point runs past the stance sole toward the swing side by catch_offset
     catch_offset: float = 0.12  # lateral_catch: that distance, m
     swing_hurry_time: float = 0.0  # switch (not the paper's): > 0 once the lateral capture point runs past the stance sole toward the swing side by hurry_offset, the swing phase runs at least at (time since lift-off) / this, s, so the foot lands that soon (0: off, the swing on TAR alone)
-    hurry_offset: float = 0.15  # swing_hurry_time: that distance, m
+    hurry_offset: float = 0.15  # swing_hurry_time: that distance, m (< 0: every swing, whatever the capture point: a clock floor under TAR's phase)
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     swing_reach: float = 0.0  # once the swing phase has ended (s = 1) without touchdown, the ankle target goes on down by this much per rad of TAR past the landing TAR, m/rad (0: off, the target stays 1 cm below the floor)
@@ -114,7 +116,7 @@ class ControllerConfig:
         """Refuse gains that cannot make sense."""
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch", "start_push_tar", "stand_com_ahead", "stand_shift_ahead", "rocker_offset"):  # may be < 0
+            if f.name in ("torso_pitch", "step_width_min", "heel_strike_pitch", "start_push_tar", "stand_com_ahead", "stand_shift_ahead", "rocker_offset", "hurry_offset"):  # may be < 0
                 continue
             if v < 0:
                 raise ValueError(f"{f.name} must be >= 0, got {v}")

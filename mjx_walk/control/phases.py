@@ -62,12 +62,15 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
                  & (cp_off > p.catch_offset))
     catch = st.catch | catch_now
     # swing_hurry_time (not the paper's): the same capture point past hurry_offset makes this
-    # swing run on the clock as well as on TAR (swing.hurried_progress), latched until touchdown.
-    hurry = st.hurry | ((p.swing_hurry_time > 0.0) & in_ssp & (cp_off > p.hurry_offset))
+    # swing run on the clock as well as on TAR (swing.hurried_progress), latched until touchdown;
+    # hurry_offset < 0 hurries every swing (a clock floor under TAR's phase).
+    hurry = st.hurry | ((p.swing_hurry_time > 0.0) & in_ssp & ((cp_off > p.hurry_offset) | (p.hurry_offset < 0.0)))
     touchdown = (touchdown | (in_ssp & st.catch & (t_in > p.min_swing_time) & (f_other > p.f_contact))) \
         & ~st.reland & ~stall
 
-    # Step bookkeeping at touchdown: average speed, then eq. (3) with the eq. (5) cap (push.py).
+    # Step bookkeeping at touchdown: average speed, then eq. (3) with the eq. (5) cap (push.py);
+    # with repush_eq3 a stall_repush re-landing closes a step for eq. (3) too (not counted as a step).
+    eq3 = touchdown | (relanded & (p.repush_eq3 > 0.5))
     dt_step = jnp.maximum(t - st.t_step, 1e-3)
     v_a = (s.torso_com[1] - st.y_step) / dt_step
     v_d = vd_sum / dt_step
@@ -133,16 +136,16 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
         phase=phase.astype(jnp.int32), stance=stance.astype(jnp.int32),
         step=st.step + touchdown.astype(jnp.int32),
         t_phase=jnp.where(changed, t, st.t_phase),
-        t_step=jnp.where(touchdown | start, t, st.t_step),
-        y_step=jnp.where(touchdown | start, s.torso_com[1], st.y_step),
+        t_step=jnp.where(eq3 | start, t, st.t_step),
+        y_step=jnp.where(eq3 | start, s.torso_com[1], st.y_step),
         pushing=pushing,
-        f_push=jnp.where(touchdown, f_next, st.f_push),
-        e1=jnp.where(touchdown, e_new, st.e1),
-        v_avg=jnp.where(touchdown, v_a, st.v_avg),
-        vd_sum=jnp.where(touchdown | start, 0.0, vd_sum),
-        vd_step=jnp.where(touchdown, v_d, st.vd_step),
+        f_push=jnp.where(eq3, f_next, st.f_push),
+        e1=jnp.where(eq3, e_new, st.e1),
+        v_avg=jnp.where(eq3, v_a, st.v_avg),
+        vd_sum=jnp.where(eq3 | start, 0.0, vd_sum),
+        vd_step=jnp.where(eq3, v_d, st.vd_step),
         step_length=jnp.where(touchdown, length, st.step_length),
-        cap_active=jnp.where(touchdown, capped, st.cap_active),
+        cap_active=jnp.where(eq3, capped, st.cap_active),
         lip_peak=jnp.where(touchdown, 0.0, jnp.where(in_lip, peak, st.lip_peak)),
         swing_tar0=jnp.where(liftoff, tar_lead, st.swing_tar0),
         swing_p0=jnp.where(liftoff, new_p0, st.swing_p0),

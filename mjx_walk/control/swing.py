@@ -16,9 +16,12 @@ def tar(torso_com, heel):
     return jnp.arctan2(d[1], d[2])
 
 
+STEP_FLOOR = 0.05  # the step-length law's floor, m
+
+
 def step_length(v_avg, l0, gain, l_max=0.8):
     """Step length from the average speed, predetermined linear law L = l0 + gain * v within [0.05, l_max] (m)."""
-    return jnp.clip(l0 + gain * v_avg, 0.05, jnp.maximum(l_max, 0.05))
+    return jnp.clip(l0 + gain * v_avg, STEP_FLOOR, jnp.maximum(l_max, STEP_FLOOR))
 
 
 def apex_speed(v, y, height):
@@ -71,7 +74,10 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
 
     Y: one step length ahead of the stance ankle (``stance_ankle_y``: the heel-to-heel step is
     then the law's L), or with the ``land_from_com`` switch half a step ahead of the mass centre;
-    plus ``k_speed_place`` x the speed error (a second speed loop, 0 in the paper's setting).
+    plus ``k_speed_place`` x the speed error (a second speed loop, 0 in the paper's setting); with
+    ``step_capture`` = k > 0 at most k v sqrt(h/g) ahead of the mass centre (the LIP capture point
+    for k = 1: for k < 1 the pendulum gets over the new foot), not nearer the stance ankle than
+    the law's floor.
     X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width to the swing
     side, plus a shift along the pelvis roll read by the orientation sensor; the lateral distance
     to the stance sole is clipped to [step_width_min, step_width_max].
@@ -80,6 +86,9 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     y_com = com[1] + 0.5 * length
     y = y_com if stance_ankle_y is None else jnp.where(p.land_from_com > 0.5, y_com, stance_ankle_y + length)
     y = y + p.k_speed_place * (v - v_target)
+    if stance_ankle_y is not None:  # step_capture: short enough for the pendulum to get over it
+        y_cap = jnp.maximum(com[1] + p.step_capture * com_vel[1] * jnp.sqrt(h / G), stance_ankle_y + STEP_FLOOR)
+        y = jnp.where(p.step_capture > 0.0, jnp.minimum(y, y_cap), y)
     x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * p.step_width
          - p.k_roll_place * roll)
     if stance_x is not None:  # keep the feet apart (no crossing) and the stance within reach

@@ -160,7 +160,6 @@ class TuneSpec:
         return None
 
 
-
 # ---------------------------------------------------------------------------------- the spec
 def _num(where: str, v: Any, lo: float | None = None, hi: float | None = None,
          integer: bool = False) -> float:

@@ -6,6 +6,11 @@ set -u
 # that carry a Warp part beside it)
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site ${WHL:-.whl}/*.whl \
   2>/dev/null
+# ... and the wheels packed as xz tarballs of their unpacked trees (scripts/whl_to_xz.sh: pyarrow
+# 33 -> 21 MB, so the carry fits), unpacked into the same folder
+for t in ${WHL:-.whl}/*.tar.xz; do
+  [[ -f $t ]] && python3 -c 'import sys, tarfile; tarfile.open(sys.argv[1]).extractall(sys.argv[2], filter="data")' "$t" /tmp/site
+done
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1 MJX_WALK_CACHE=/tmp/mjxcache
 OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 T0=$(date +%s); DL=${DL:-560}

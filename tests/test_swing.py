@@ -123,6 +123,48 @@ def test_passing_clearance_holds_the_swing_foot_beside_the_stance_foot():
         np.testing.assert_array_equal(off, t)
 
 
+def _foot_path(on, side, start, land, stance, wmin, back, overlap, steps=800, rate=8.0, dt=5e-3):
+    """A swing sole that tracks its target as a first-order lag (numpy, Euler), the target moving
+    from ``start`` to the landing point ``land`` along a smoothstep over the first half, through
+    ``uncross_behind`` and ``passing_clearance``: the sole's (x, y) path."""
+    p, path = np.array(start, np.float64), []
+    for i in range(steps):
+        u = min(2.0 * i / steps, 1.0)
+        w = u * u * (3.0 - 2.0 * u)
+        tgt = np.array([start[0] + (land[0] - start[0]) * w, start[1] + (land[1] - start[1]) * w, 0.1])
+        tgt = np.asarray(swing.passing_clearance(tgt, p, stance, side, wmin, overlap), np.float64)
+        tgt = np.asarray(swing.uncross_behind(tgt, p, stance, side, wmin, back, on, land[0]), np.float64)
+        p = p + rate * dt * (tgt - p)
+        path.append(p[:2].copy())
+    return np.array(path)
+
+
+def test_uncross_behind_brings_a_crossed_foot_round_behind_the_stance_foot():
+    """A kinematic reference: a foot lifting off behind and across the stance foot (after a
+    crossing step), bound for a landing point ahead on its own side. Tracking its target (a lag,
+    integrated here), with the law on it never enters the stance sole's box (fore-aft within a
+    foot length, laterally within width_min on its own side) and still ends at the landing
+    point; with it off it cuts through the box. Off (or a foot already on its side), bitwise."""
+    overlap, wmin, back = 0.2, 0.06, 0.25
+    stance = np.array([0.35, 0.0, 0.05])
+    for side in (1.0, -1.0):
+        start = np.array([stance[0] - side * 0.1, -0.3, 0.05])   # 0.1 m across, 0.3 m behind
+        land = np.array([stance[0] + side * 0.15, 0.3, 0.05])
+        inside = lambda path: (np.abs(path[:, 1] - stance[1]) < overlap) & (side * (path[:, 0] - stance[0]) < wmin)
+        on = _foot_path(True, side, start, land, stance, wmin, back, overlap)
+        off = _foot_path(False, side, start, land, stance, wmin, back, overlap)
+        assert not inside(on).any()
+        np.testing.assert_allclose(on[-1], land[:2], atol=5e-3)
+        assert inside(off).any()
+    t = np.array([0.31, 0.2, 0.1], np.float32)
+    cases = ((False, [0.2, -0.3, 0.0], 0.5), (True, [0.45, -0.3, 0.0], 0.5), (True, [0.2, 0.1, 0.0], 0.5),
+             (True, [0.2, -0.3, 0.0], 0.36))  # off; on its side; level with the stance sole; landing across
+    for on, sole, x_land in cases:
+        out = np.asarray(swing.uncross_behind(t, np.array(sole, np.float32), stance.astype(np.float32), 1.0, wmin,
+                                              back, on, np.float32(x_land)))
+        np.testing.assert_array_equal(out, t)
+
+
 def _pendulum_over(v0, y0, h, stiff, dt=1e-5, t_max=3.0):
     """Integrate an inverted pendulum from (y0, v0) (numpy, semi-implicit Euler): the speed when the
     mass centre passes over the pivot, or 0 if it falls back first. ``stiff``: a rigid leg of

@@ -121,6 +121,9 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
                                 p.swing_height, p.swing_xy_end, k.reach)
     target = swing.passing_clearance(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
                                      p.swing_width_min, idx.heel_to_ankle + idx.toe_to_ankle)
+    foot = idx.heel_to_ankle + idx.toe_to_ankle
+    target = swing.uncross_behind(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
+                                  p.swing_width_min, foot + 0.05, p.uncross_behind > 0.5, x_land)
     # stall_repush, lateral_catch: down at the lateral landing point, sagittally where the ankle is now
     down = jnp.stack([x_land, s.joint_anchor[ap[o]][1], ground + idx.ankle_height - 0.01])
     target = jnp.where(k.reland | k.catch, down, target)

@@ -141,6 +141,24 @@ def passing_clearance(target, swing_sole, stance_sole, side_sign, width_min, ove
     return jnp.asarray(target).at[0].set(jnp.where(width_min > 0.0, x, target[0]))  # 0: exactly off
 
 
+def uncross_behind(target, swing_sole, stance_sole, side_sign, width_min, back, on, x_land):
+    """Swing ankle target held ``back`` (m) behind the stance sole, and out at the landing point's
+    lateral ``x_land`` (m) at once, while the swing sole, still behind the stance sole, is not yet
+    ``width_min`` (m) to its own side (ours, ``uncross_behind``): a foot that lifts off across the
+    stance foot (after a crossing step) comes round behind it, out first and forward after,
+    instead of through it.
+
+    ``side_sign``: +1 when the swing leg is on +X. With ``on`` false, the swing sole already to
+    its side or level with the stance sole, or a landing point itself across (a crossing step),
+    the target is unchanged (bitwise).
+    """
+    d = side_sign * (swing_sole[0] - stance_sole[0])  # > 0: the swing sole on its own side
+    d_land = side_sign * (x_land - stance_sole[0])
+    held = on & (d < width_min) & (swing_sole[1] < stance_sole[1]) & (d_land >= width_min)
+    out = jnp.stack([x_land, jnp.minimum(target[1], stance_sole[1] - back), target[2]])
+    return jnp.where(held, out, jnp.asarray(target))
+
+
 def leg_ik(d_hip_ankle, l1, l2):
     """Hip roll, hip pitch, knee flexion that put the ankle at ``d`` from the hip (pelvis frame), rad."""
     dx, dy, dz = d_hip_ankle[0], d_hip_ankle[1], d_hip_ankle[2]

@@ -9,7 +9,18 @@ for whl in "$@"; do
   whl=$(realpath "$whl"); dir=$(dirname "$whl"); base=$(basename "$whl" .whl)
   name=$(echo "$base" | cut -d- -f1-2)
   work=$(mktemp -d)
-  (cd "$work" && python3 -m zipfile -e "$whl" . && XZ_OPT=-9e tar cJf "$dir/$name.tar.xz" --owner=0 --group=0 *)
+  python3 -m zipfile -e "$whl" "$work"
+  python3 - "$work" "$dir/$name.tar.xz" <<'PY'
+import lzma, os, sys, tarfile
+src, dst = sys.argv[1], sys.argv[2]
+def owner(ti):
+    ti.uid = ti.gid = 0
+    ti.uname = ti.gname = "root"
+    return ti
+with tarfile.open(dst, "w:xz", preset=9 | lzma.PRESET_EXTREME) as t:
+    for name in sorted(os.listdir(src)):
+        t.add(os.path.join(src, name), arcname=name, filter=owner)
+PY
   rm -rf "$work" "$whl"
   ls -la "$dir/$name.tar.xz"
 done

@@ -227,6 +227,39 @@ def test_a_case_may_set_its_own_speed_bar():
     np.testing.assert_allclose(j, [0.0, 1.0 / 3.0], atol=1e-12)
 
 
+def test_speed_with_falls_scores_the_walkers_that_stand_in_a_candidate_that_lost_one():
+    """``speed_with_falls`` = w: a candidate that lost a walker gets J = 10 + 10 lost + w x (its
+    survivors' weighted terms, averaged over the walkers that stayed up, a per-walker loop here);
+    off (0, the default) it is exactly the time-only stage; any fall still ranks below any
+    candidate whose walkers all stand, and never reaches J_INVALID."""
+    base = parse_tune_spec('[objective]\nspeed_err_rms = 1.0\nspeed_bar_miss = 1.0\n' + GAIN)
+    assert base.weights["speed_with_falls"] == 0.0
+    on = parse_tune_spec('[objective]\nspeed_err_rms = 1.0\nspeed_bar_miss = 1.0\nspeed_with_falls = 2.0\n' + GAIN)
+    T = base.duration
+    rows = [_row(rms=0.2, mx=0.4), _row(rms=0.2, mx=0.4), _row(fell=True, t_fall=0.5 * T),  # up ones far off
+            _row(rms=0.01, mx=0.02), _row(rms=0.01, mx=0.02), _row(fell=True, t_fall=0.5 * T),  # up ones on target
+            _row(rms=0.3, mx=0.5), _row(rms=0.3, mx=0.5), _row(rms=0.3, mx=0.5),  # all up, far off
+            _row(fell=True, t_fall=0.1 * T), _row(rms=9.0, mx=9.0), _row(rms=9.0, mx=9.0)]  # clipped terms
+    res = Results.from_rows(rows)
+    j = {}
+    for name, sp in (("off", base), ("on", on)):
+        sp = dataclasses.replace(sp, population=4, cases=(dataclasses.replace(sp.cases[0], seeds=3),))
+        j[name] = tune.objective(sp, res, np.ones(4, bool), np.zeros(4))["objective"]
+    lost = np.array([0.5, 0.5, 0.0, 0.9]) / 3
+    np.testing.assert_array_equal(j["off"][[0, 1, 3]], tune.J_FALL + 10 * lost[[0, 1, 3]])
+    for c, w_rows in ((0, rows[0:2]), (1, rows[3:5])):
+        want = 0.0
+        for r in w_rows:  # the survivors' terms, walker by walker
+            miss = 0.5 * min(max(r["speed_err_rms"] / 0.015 - 1, 0), 1) + 0.5 * min(max(r["speed_err_max"] / 0.05 - 1, 0), 1)
+            want += (r["speed_err_rms"] + miss) / len(w_rows)
+        assert math.isclose(j["on"][c], tune.J_FALL + 10 * lost[c] + 2.0 * want, rel_tol=1e-9)
+    assert j["on"][1] < j["on"][0]  # the same falls: the one whose survivors track wins
+    assert j["on"][2] == j["off"][2] < tune.J_FALL < min(j["on"][[0, 1, 3]])
+    assert math.isclose(j["on"][3], tune.J_FALL + 10 * lost[3] + 4.9, rel_tol=1e-9) and j["on"][3] < tune.J_INVALID
+    with pytest.raises(TuneSpecError, match="speed_with_falls"):
+        parse_tune_spec('[objective]\nspeed_with_falls = -1\n' + GAIN)
+
+
 def test_walker_lost_counts_the_earlier_of_fall_and_divergence():
     lost = tune.walker_lost(Results.from_rows([_row(), _row(fell=True, t_fall=1.0),
                                                 _row(fell=True, t_fall=1.5, diverged=True, t_div=0.5)]), 2.0)

@@ -7,7 +7,9 @@ any candidate whose walkers all stay up:
 
 - a walker falls (or diverges): ``J = 10 + 10 * lost`` with ``lost`` the mean share of the
   scenario's time lost over its walkers, in (0, 1], so ``J`` in (10, 20]: the longer it walks,
-  the better;
+  the better; with ``[objective] speed_with_falls`` = w > 0, plus w times the survivors' terms
+  below averaged over the candidate's walkers that stayed up (at most 4.9), so a search whose
+  every candidate loses a walker (hard pushes) still scores the speed of the walkers that stand;
 - all up: ``J = w_rms * mean RMS step-speed error + w_max * mean worst-step error + w_cot * mean
   cost of transport + w_bar * mean speed_bar_miss + w_yaw * mean pelvis_yaw_max`` (each metric
   clipped to [0, 3], ``J`` kept below 10; ``speed_bar_miss``, in [0, 1] a walker, is a soft count
@@ -150,7 +152,15 @@ def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -
     terms = {k: v.mean(axis=1) for k, v in per_walker.items()}
     surv = sum(spec.weights.get(k, 0.0) * terms[k] for k in OBJECTIVE_TERMS)
     up = (lost == 0).all(axis=1)
-    j = np.where(up, np.minimum(surv, J_FALL - 1e-3), J_FALL + 10.0 * lost.mean(axis=1))
+    j_fall = J_FALL + 10.0 * lost.mean(axis=1)
+    w_falls = spec.weights.get("speed_with_falls", 0.0)
+    if w_falls > 0.0:  # the survivors' own terms, over the walkers that stayed up, kept below J_INVALID
+        stayed = lost == 0
+        n_up = np.maximum(stayed.sum(axis=1), 1)
+        surv_up = sum(spec.weights.get(k, 0.0) * np.where(stayed, v, 0.0).sum(axis=1) / n_up
+                      for k, v in per_walker.items())
+        j_fall = j_fall + np.clip(w_falls * surv_up, 0.0, J_INVALID - J_FALL - 10.0 - 0.1)
+    j = np.where(up, np.minimum(surv, J_FALL - 1e-3), j_fall)
     j = np.where(valid, j, J_INVALID) + penalty
     return {"objective": j, "lost": lost.mean(axis=1), "all_up": up,
             "walkers_up": (lost == 0).sum(axis=1), **terms}

@@ -26,6 +26,7 @@ MAX_TUNE_WALKERS = 2 ** 17  # population x walkers per candidate, one batch
 _TOP = ("base", "name", "description", "tune", "settings", "objective", "gain", "case")
 _TUNE = ("seed", "population", "generations", "sigma", "resample", "box_penalty", "baseline")
 OBJECTIVE_TERMS = ("speed_err_rms", "speed_err_max", "cost_of_transport", "speed_bar_miss", "pelvis_yaw_max")
+FALLS_KEY = "speed_with_falls"  # weight of the survivors' terms in a candidate that lost a walker (0: not scored)
 BAR_KEYS = ("bar_rms", "bar_max")  # the speed bar that speed_bar_miss measures against (fractions)
 BAR_DEFAULT = (0.015, 0.05)  # issue #13's bar: RMS step-speed error <= 1.5 %, worst step <= 5 %
 _GAIN = ("name", "min", "max", "log", "init")
@@ -294,13 +295,15 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     baseline = opts.get("baseline", True)
     if not isinstance(baseline, bool):
         raise TuneSpecError(f"tune.baseline must be true or false, got {baseline!r}")
-    w = _keys("[objective]", raw.get("objective", {}), OBJECTIVE_TERMS + BAR_KEYS)
+    w = _keys("[objective]", raw.get("objective", {}), OBJECTIVE_TERMS + BAR_KEYS + (FALLS_KEY,))
     weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0, "speed_bar_miss": 0.0,
-               "pelvis_yaw_max": 0.0}
+               "pelvis_yaw_max": 0.0, FALLS_KEY: 0.0}
     bar = dict(zip(BAR_KEYS, BAR_DEFAULT))
     for k, v in w.items():
         if k in BAR_KEYS:
             bar[k] = float(_num(f"objective.{k}", v, 1e-4, 1.0))
+        elif k == FALLS_KEY:
+            weights[k] = float(_num(f"objective.{k}", v, 0.0, 10.0))
         else:
             weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
     title, desc, base_path, settings = sweep.spec_header(raw, raw, path, "tune", TuneSpecError)

@@ -119,9 +119,9 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(k.s_swing, k.swing_p0, x_land, y_land, ground, idx.ankle_height,
                                 p.swing_height, p.swing_xy_end, k.reach)
+    foot = idx.heel_to_ankle + idx.toe_to_ankle  # a sole's length, m
     target = swing.passing_clearance(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
-                                     p.swing_width_min, idx.heel_to_ankle + idx.toe_to_ankle)
-    foot = idx.heel_to_ankle + idx.toe_to_ankle
+                                     p.swing_width_min, foot)
     target = swing.uncross_behind(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
                                   p.swing_width_min, foot + 0.05, p.uncross_behind > 0.5, x_land)
     # stall_repush, lateral_catch: down at the lateral landing point, sagittally where the ankle is now

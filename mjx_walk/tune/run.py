@@ -41,11 +41,12 @@ from mjx_walk.atomic import write_atomic, write_text_atomic
 from mjx_walk.provenance import git_revision, versions
 from mjx_walk.config import Config
 from mjx_walk.sweep.store import now
-from mjx_walk.tune.spec import FORMAT, MANIFEST, OBJECTIVE_TERMS, STATE_FILE, Gain, TuneError, TuneSpec
+from mjx_walk.tune.spec import FALLS_KEY, FORMAT, MANIFEST, OBJECTIVE_TERMS, STATE_FILE, Gain, TuneError, TuneSpec
 
 J_FALL = 10.0  # objective floor of a candidate that loses a walker
 J_INVALID = 25.0  # objective of a candidate whose gains the config refuses
 TERM_CLIP = 3.0  # each survivor term clipped to [0, 3]
+FALLS_TERMS_MAX = 4.9  # speed_with_falls: the most its part adds to J_FALL + 10 lost (<= 20), so J < J_INVALID
 
 # ------------------------------------------------------------------------------ evaluation
 def generation_walkers(spec: TuneSpec, generation: int, draw: int | None = None) -> list[tuple[int, Config]]:
@@ -151,19 +152,19 @@ def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -
                                                   bar_rms[None, :], bar_max[None, :])
     terms = {k: v.mean(axis=1) for k, v in per_walker.items()}
     surv = sum(spec.weights.get(k, 0.0) * terms[k] for k in OBJECTIVE_TERMS)
-    up = (lost == 0).all(axis=1)
+    stayed = lost == 0  # (P, W)
+    up = stayed.all(axis=1)
     j_fall = J_FALL + 10.0 * lost.mean(axis=1)
-    w_falls = spec.weights.get("speed_with_falls", 0.0)
-    if w_falls > 0.0:  # the survivors' own terms, over the walkers that stayed up, kept below J_INVALID
-        stayed = lost == 0
+    w_falls = spec.weights.get(FALLS_KEY, 0.0)
+    if w_falls > 0.0:  # the survivors' own terms, averaged over the walkers that stayed up
         n_up = np.maximum(stayed.sum(axis=1), 1)
         surv_up = sum(spec.weights.get(k, 0.0) * np.where(stayed, v, 0.0).sum(axis=1) / n_up
                       for k, v in per_walker.items())
-        j_fall = j_fall + np.clip(w_falls * surv_up, 0.0, J_INVALID - J_FALL - 10.0 - 0.1)
+        j_fall = j_fall + np.clip(w_falls * surv_up, 0.0, FALLS_TERMS_MAX)
     j = np.where(up, np.minimum(surv, J_FALL - 1e-3), j_fall)
     j = np.where(valid, j, J_INVALID) + penalty
     return {"objective": j, "lost": lost.mean(axis=1), "all_up": up,
-            "walkers_up": (lost == 0).sum(axis=1), **terms}
+            "walkers_up": stayed.sum(axis=1), **terms}
 
 
 # ----------------------------------------------------------------------------- CMA-ES state

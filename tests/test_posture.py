@@ -45,3 +45,37 @@ def test_eq17_eq22_joint_maps():
     np.testing.assert_allclose(axes.T @ wj, tau, atol=1e-4)  # torque on the torso (child)
     hj = np.asarray(posture.hip_joint_torques(axes, tau))
     np.testing.assert_allclose(axes.T @ hj, -tau, atol=1e-4)  # pelvis is the hip's parent
+
+
+def test_torso_lean_schedule_and_its_direction():
+    """``lean_per_speed`` (ours): the lean is torso_pitch below lean_speed0 and off (bitwise), its
+    slope above it is lean_per_speed (finite differences), it is continuous at lean_speed0, and the
+    eq. (11) reference it builds tilts the torso's z axis toward +Y, the walking direction (MuJoCo's
+    own axis-angle rotation as the reference)."""
+    from mjx_walk.control.frames import euler_zmyx_matrix
+
+    for _ in range(20):
+        pitch0, per, v0 = rng.uniform(-0.05, 0.1), rng.uniform(0.1, 1.0), rng.uniform(0.5, 1.2)
+        for v in rng.uniform(0.0, v0 - 1e-3, size=5):
+            assert float(posture.torso_lean(np.float32(v), np.float32(pitch0), np.float32(per), np.float32(v0))) \
+                == np.float32(pitch0)
+            assert float(posture.torso_lean(np.float32(v + 1.0), np.float32(pitch0), np.float32(0.0), np.float32(v0))) \
+                == np.float32(pitch0)
+        lean = lambda v: float(posture.torso_lean(np.float64(v), pitch0, per, v0))
+        v, h = v0 + rng.uniform(0.05, 0.5), 1e-3
+        np.testing.assert_allclose((lean(v + h) - lean(v - h)) / (2 * h), per, rtol=1e-3)
+        np.testing.assert_allclose(lean(v0 + 1e-6), pitch0, atol=1e-5)
+    r_d = np.asarray(euler_zmyx_matrix(0.0, 0.0, -posture.torso_lean(1.3, 0.0, 0.4, 1.0)), np.float64)
+    np.testing.assert_allclose(r_d, mujoco_rot(0.4 * 0.3), atol=1e-6)  # 0.12 rad at 0.3 m/s above
+
+
+def mujoco_rot(theta):
+    """MuJoCo's rotation by -theta about +X: a torso leaning theta (rad) toward +Y."""
+    import mujoco
+
+    quat, mat = np.zeros(4), np.zeros(9)
+    mujoco.mju_axisAngle2Quat(quat, np.array([1.0, 0.0, 0.0]), -theta)
+    mujoco.mju_quat2Mat(mat, quat)
+    r = mat.reshape(3, 3)
+    np.testing.assert_allclose(r[:, 2], [0.0, np.sin(theta), np.cos(theta)], atol=1e-12)  # z toward +Y
+    return r

@@ -32,6 +32,8 @@ class ControllerConfig:
     kd_torso: float = 40.0  # N m s/rad
     k_vf: float = 1.7  # virtual force field multiple of gravity (>= 1)
     torso_pitch: float = 0.0  # desired forward lean of the torso, rad (0: upright, the paper's VI)
+    lean_per_speed: float = 0.0  # switch (not the paper's): > 0 leans the torso forward by this much more per m/s of target speed above lean_speed0, rad s/m (0: off)
+    lean_speed0: float = 1.0  # m/s: the target speed above which lean_per_speed leans the torso
     # Pelvis orientation at the stance hip, eq. (19)-(22).
     kp_pelvis: float = 500.0  # N m/rad
     kd_pelvis: float = 50.0  # N m s/rad

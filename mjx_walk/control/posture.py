@@ -18,6 +18,13 @@ def tracking_torque(r_actual, r_desired, omega, kp, kd):
     return kp * eps - kd * omega
 
 
+def torso_lean(v_target, pitch0, per_speed, speed0):
+    """Desired forward lean of the torso, rad (ours, ``lean_per_speed``; the paper's reference of
+    eq. (11) is upright): ``pitch0`` plus ``per_speed`` (rad s/m) per m/s of target speed (m/s)
+    above ``speed0`` (m/s). With ``per_speed`` 0 it is ``pitch0``, bit for bit."""
+    return pitch0 + per_speed * jnp.maximum(v_target - speed0, 0.0)
+
+
 def virtual_field_torque(k_vf, m_tor, torso_com, waist_pos):
     """Virtual force field torque k_vf m_tor (OW x g), eq. (15) (N m)."""
     return k_vf * m_tor * jnp.cross(waist_pos - torso_com, GRAVITY)

@@ -95,3 +95,25 @@ def test_every_departure_switch_is_off_in_the_paper_configs(path):
     ctrl = config.load(str(ROOT / "configs" / path)).controller
     on = {n: getattr(ctrl, n) for n in names if getattr(ctrl, n) != 0.0}
     assert not on, f"{path}: departures on: {on}"
+
+
+def test_tuned_range_top_lean_short_lowers_only_the_step_ceiling_and_only_near_the_top():
+    """configs/tuned_range_top_lean_short.toml: tuned_range_top_lean with step_length_max alone
+    lowered, to a ceiling the step-length law (swing.step_length) reaches only above 0.95 m/s, so
+    the walk below that average speed is tuned_range_top_lean's (and tuned_range_top's)."""
+    import numpy as np
+
+    from mjx_walk import configio
+    from mjx_walk.control import swing
+
+    a = configio.to_dict(config.load(str(ROOT / "configs/tuned_range_top_lean.toml")))
+    b = configio.to_dict(config.load(str(ROOT / "configs/tuned_range_top_lean_short.toml")))
+    ca, cb = a["controller"], b["controller"]
+    assert cb["step_length_max"] < ca["step_length_max"]
+    ca.pop("step_length_max"), cb.pop("step_length_max")
+    assert a == b
+    c = config.load(str(ROOT / "configs/tuned_range_top_lean_short.toml")).controller
+    v = np.linspace(0.0, 1.3, 131)  # average speed, m/s
+    law = lambda l_max: np.asarray(swing.step_length(v, c.step_length0, c.step_length_gain, l_max))
+    same = law(c.step_length_max) == law(10.0)  # where the ceiling does not bind
+    assert same[v <= 0.95].all() and not same[v >= 1.0].any()

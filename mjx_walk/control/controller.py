@@ -202,7 +202,8 @@ def stance_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     # Through the landing impact the trailing foot (the stance foot until touchdown, now on its
     # toe) keeps its toe-support law, so it is still loaded when the push begins.
     o = k.other
-    hold = (k.phase == LIP) & (p.lip_trail_hold > 0.5) & (p.flat_foot <= 0.5) & ~k.standing
+    # (with the lip_push switch the push itself holds it, as in DSP)
+    hold = (k.phase == LIP) & (p.lip_trail_hold > 0.5) & (p.flat_foot <= 0.5) & ~k.standing & ~k.pushing
     tau = tau.at[ap[o]].add(jnp.where(hold, two_point_foot_torque(p, s, o, pitch_feet[o], True, idx,
                                                                          k.rocker_offset), 0.0))
     # ... and both ankle rolls hold it laterally (an ankle-roll torque -tau pushes the leg to -X).
@@ -313,7 +314,8 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     other = 1 - lead
     standing = (st.phase == STAND) | (p.stand_only > 0.5)
     in_double = (st.phase == DSP) | (st.phase == LIP) | standing
-    pushing = (st.phase == DSP) & st.pushing
+    # lip_push (not the paper's): the push also runs through the landing impact (LIP)
+    pushing = ((st.phase == DSP) & st.pushing) | ((st.phase == LIP) & (p.lip_push > 0.5) & ~standing)
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
     f_lead = s.heel_force[lead] + s.toe_force[lead]
     lead_ok = (p.push_lead_force <= 0.0) | (f_lead > p.push_lead_force)  # push gate (not the paper's)

@@ -81,6 +81,7 @@ class ControllerConfig:
     rocker_offset: float = 0.0  # two-point foot: the sole held this much more toe-up than perpendicular to the leg, so the heel -> toe roll comes when the ankle is this far behind the hip, rad
     rocker_ramp_steps: float = 6.0  # rocker_offset reached linearly over this many steps from the start (0: at once)
     lip_trail_hold: float = 1.0  # > 0.5: through the landing impact the trailing ankle keeps its toe-support law, so the toe stays loaded into the push (ours; 0: limp, the toe popped up)
+    lip_push: float = 0.0  # switch (not the paper's): > 0.5 the push (eq. 7-9, this step's f(i)) starts at touchdown and runs through the landing impact, not from its end, so a trailing toe unloaded by the impact's rebound is still pushed into the floor (0: off, the push in DSP only)
     k_pivot_ff: float = 0.7  # feed-forward share of the ground reaction's moment about the ankle, taken at the heel or toe (sub-phase)
     heel_strike_pitch: float = 0.0  # extra toe-up of the swing sole at landing, rad
     kp_ankle: float = 20.0  # flat_foot: N m/rad (foot flat tendency)

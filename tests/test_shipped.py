@@ -117,3 +117,28 @@ def test_tuned_range_top_lean_short_lowers_only_the_step_ceiling_and_only_near_t
     law = lambda l_max: np.asarray(swing.step_length(v, c.step_length0, c.step_length_gain, l_max))
     same = law(c.step_length_max) == law(10.0)  # where the ceiling does not bind
     assert same[v <= 0.95].all() and not same[v >= 1.0].any()
+
+
+def test_tuned_range_lip_sets_differ_from_tuned_range_top_lean_in_their_switches_only():
+    """configs/tuned_range_top_lip.toml is tuned_range_top_lean with lip_push on (a switch), and
+    configs/tuned_range_lip.toml that with more lean above lean_speed0; every other value equal,
+    and the lean the same below lean_speed0 (posture.torso_lean)."""
+    import numpy as np
+
+    from mjx_walk import configio
+    from mjx_walk.control import posture
+
+    base, top_lip, lip = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                          for n in ("tuned_range_top_lean", "tuned_range_top_lip", "tuned_range_lip"))
+    assert base["controller"]["lip_push"] == 0.0 and top_lip["controller"]["lip_push"] == 1.0
+    assert lip["controller"]["lean_per_speed"] > top_lip["controller"]["lean_per_speed"]
+    c = config.load(str(ROOT / "configs/tuned_range_lip.toml")).controller
+    v = np.linspace(0.3, 1.3, 101)
+    lean = lambda k: np.asarray(posture.torso_lean(v, c.torso_pitch, k, c.lean_speed0))
+    below = v <= c.lean_speed0
+    assert (lean(c.lean_per_speed)[below] == lean(0.4)[below]).all()
+    assert (lean(c.lean_per_speed)[~below] > lean(0.4)[~below]).all()
+    top_lip["controller"]["lip_push"] = 0.0
+    lip["controller"]["lip_push"] = 0.0
+    lip["controller"]["lean_per_speed"] = top_lip["controller"]["lean_per_speed"]
+    assert base == top_lip == lip

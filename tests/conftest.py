@@ -62,3 +62,31 @@ def load_script():
         return mod
 
     return load
+
+
+def legs_apart_state(seed: int, pelvis_quat=None):
+    """A MuJoCo state of the default robot with the left leg ahead (leading, hip +0.25 rad) and the
+    right behind (-0.25 rad), joints jittered by N(0, 0.02) rad, optionally a tilted pelvis:
+    (m, d, idx, sensors) with the controller's sensor read on MJX's JAX backend."""
+    import jax
+    import mujoco
+    import numpy as np
+    from mujoco import mjx
+
+    from mjx_walk import robot
+    from mjx_walk.sensors import build_index, read_sensors
+
+    m = robot.build_model(robot.RobotParams(), robot.PhysicsParams(self_collision=False))
+    idx = build_index(m)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    rng = np.random.default_rng(seed)
+    d.qpos[idx.joint_qadr] += rng.normal(0, 0.02, len(idx.joint_qadr))
+    d.qpos[idx.joint_qadr[idx.hip[0, 2]]] += 0.25
+    d.qpos[idx.joint_qadr[idx.hip[1, 2]]] -= 0.25
+    if pelvis_quat is not None:
+        d.qpos[3:7] = np.asarray(pelvis_quat, float) / np.linalg.norm(pelvis_quat)
+    mujoco.mj_forward(m, d)
+    mx = mjx.put_model(m, impl="jax")
+    dx = mjx.put_data(m, d, impl="jax")
+    return m, d, idx, jax.jit(lambda dx: read_sensors(idx, mx, dx))(dx)

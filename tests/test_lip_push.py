@@ -11,34 +11,21 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
-from mjx_walk import robot
 from mjx_walk.control.controller import control_step
 from mjx_walk.control.params import ControllerConfig, to_params
 from mjx_walk.control.state import DSP, LIP, initial_state
-from mjx_walk.sensors import build_index, read_sensors
 
 F_STEP = 150.0  # this step's f(i), N
 
 
 @pytest.fixture(scope="module")
 def scene():
-    m = robot.build_model(robot.RobotParams(), robot.PhysicsParams(self_collision=False))
-    idx = build_index(m)
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, 0)
-    rng = np.random.default_rng(5)
-    d.qpos[idx.joint_qadr] += rng.normal(0, 0.02, len(idx.joint_qadr))
-    d.qpos[idx.joint_qadr[idx.hip[0, 2]]] += 0.25  # left leg ahead (leading), right behind
-    d.qpos[idx.joint_qadr[idx.hip[1, 2]]] -= 0.25
-    mujoco.mj_forward(m, d)
-    mx = mjx.put_model(m, impl="jax")
-    dx = mjx.put_data(m, d, impl="jax")
-    s = jax.jit(lambda dx: read_sensors(idx, mx, dx))(dx)
+    from conftest import legs_apart_state
+
+    _, _, idx, s = legs_apart_state(5)
     step = jax.jit(lambda p, st, s: control_step(p, st, s, jnp.float32(1.0), jnp.float32(0.8), idx, 1e-3))
     return idx, s, step
 

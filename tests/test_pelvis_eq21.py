@@ -15,33 +15,20 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 from mjx_walk import robot
 from mjx_walk.control import posture
 from mjx_walk.control.controller import control_step
 from mjx_walk.control.params import ControllerConfig, to_params
 from mjx_walk.control.state import DSP, initial_state
-from mjx_walk.sensors import build_index, read_sensors
+from mjx_walk.sensors import build_index
 
 
 @pytest.fixture(scope="module")
 def scene():
-    m = robot.build_model(robot.RobotParams(), robot.PhysicsParams(self_collision=False))
-    idx = build_index(m)
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, 0)
-    rng = np.random.default_rng(3)
-    d.qpos[idx.joint_qadr] += rng.normal(0, 0.02, len(idx.joint_qadr))
-    d.qpos[idx.joint_qadr[idx.hip[0, 2]]] += 0.25  # left leg ahead (leading), right behind
-    d.qpos[idx.joint_qadr[idx.hip[1, 2]]] -= 0.25
-    d.qpos[3:7] = [1.0, 0.01, 0.015, 0.0]  # a tilted pelvis: tracking torque != 0
-    d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
-    mujoco.mj_forward(m, d)
-    mx = mjx.put_model(m, impl="jax")
-    dx = mjx.put_data(m, d, impl="jax")
-    s = jax.jit(lambda dx: read_sensors(idx, mx, dx))(dx)
-    return m, d, idx, s
+    from conftest import legs_apart_state
+
+    return legs_apart_state(3, pelvis_quat=[1.0, 0.01, 0.015, 0.0])  # a tilted pelvis: tracking torque != 0
 
 
 def _torques(scene, full):

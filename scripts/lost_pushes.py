@@ -5,7 +5,9 @@ speed error; lists the pushes that delivered (almost) nothing and each walker's 
     mjx-walk run CONFIG --walkers 32 --record 32 --set output.record_hz=250 ... --out RUN_DIR
     python scripts/lost_pushes.py RUN_DIR --target 1.1 [--from 20] [--lost 0.5]
 
-Record at >= 250 Hz: a push lasts 20-35 ms, so 60 Hz frames miss most of it.
+Record at >= 250 Hz: a push lasts 20-35 ms, so 60 Hz frames miss most of it. `mjx-walk ledger`
+has the same per-step impulse with the energy balance, for one walker recorded at every tick;
+this reads every recorded walker at a coarser rate, from the rollout's own push force.
 """
 
 from __future__ import annotations

@@ -5,6 +5,7 @@ control tick is taken in LIP and one in a pushing DSP. Off, LIP commands no push
 ankle holds the toe-support law (``lip_trail_hold``), bitwise as before the switch existed; on,
 the LIP tick commands this step's f(i) and drives the trailing chain (ankle pitch, hip, waist)
 with the same torques as the DSP push on the same state, and the phase machine is unchanged.
+That it is off in the paper configs: tests/test_shipped.py (every "switch (not the paper's)").
 """
 
 import dataclasses
@@ -67,11 +68,3 @@ def test_on_lip_pushes_as_dsp_does_on_the_same_state(scene):
     # ... and differ from the unpushed LIP tick by a push of F_STEP newtons (tens of N m)
     assert np.max(np.abs(tau_lip[:4] - tau_off[:4])) > 5.0
 
-
-def test_paper_config_keeps_it_off():
-    from pathlib import Path
-
-    from mjx_walk import config
-
-    root = Path(__file__).resolve().parents[1]
-    assert config.load(str(root / "configs/paper.toml")).controller.lip_push == 0.0

@@ -91,7 +91,7 @@ def test_every_departure_switch_is_off_in_the_paper_configs(path):
     """Faithful first: each switch is 0 in the paper's configs (and in the tuned set, which is
     paper-faithful); a new switch is caught by its params.py comment."""
     names = _switches()
-    assert {"flat_foot", "step_speed_apex", "land_from_com"} <= set(names)
+    assert {"flat_foot", "step_speed_apex", "land_from_com", "lip_push"} <= set(names)
     ctrl = config.load(str(ROOT / "configs" / path)).controller
     on = {n: getattr(ctrl, n) for n in names if getattr(ctrl, n) != 0.0}
     assert not on, f"{path}: departures on: {on}"
@@ -136,8 +136,9 @@ def test_tuned_range_lip_sets_differ_from_tuned_range_top_lean_in_their_switches
     v = np.linspace(0.3, 1.3, 101)
     lean = lambda k: np.asarray(posture.torso_lean(v, c.torso_pitch, k, c.lean_speed0))
     below = v <= c.lean_speed0
-    assert (lean(c.lean_per_speed)[below] == lean(0.4)[below]).all()
-    assert (lean(c.lean_per_speed)[~below] > lean(0.4)[~below]).all()
+    k_top = top_lip["controller"]["lean_per_speed"]
+    assert (lean(c.lean_per_speed)[below] == lean(k_top)[below]).all()
+    assert (lean(c.lean_per_speed)[~below] > lean(k_top)[~below]).all()
     top_lip["controller"]["lip_push"] = 0.0
     lip["controller"]["lip_push"] = 0.0
     lip["controller"]["lean_per_speed"] = top_lip["controller"]["lean_per_speed"]

@@ -15,6 +15,7 @@
 #                the same two, one after the other (nine processes at once on one H200 finished
 #                no sweep in 400 s, 2026-12-23)
 #   kvf          sweeps/kvf_speed.toml, the same two
+#   specs        the sweeps named in $SPECS (e.g. SPECS="yaw_slip_range"), the same two
 # configs/tuned.toml: taken from $OUT/tune_speed/tuned.toml when the tune ran in this call, else
 # from $TUNED (a tuned.toml brought back from an earlier call) or the committed file; its
 # `extends` is pointed at the same-named file in configs/.
@@ -50,8 +51,9 @@ for st in ${*:-tune range}; do
         ${TUNE_SETS:-} --out "$OUT/tune_speed" > "$OUT/tune_speed.log" 2>&1
       tail -25 "$OUT/tune_speed.log" | tee -a "$OUT/stages.log"
       use_tuned "$OUT/tune_speed/tuned.toml" ;;
-    range|push|pushphase|robust|kvf)
+    range|push|pushphase|robust|kvf|specs)
       case $st in range) specs=speed_range ;; push) specs=push ;; pushphase) specs=push_phase ;; kvf) specs=kvf_speed ;;
+        specs) specs=${SPECS:?SPECS names the sweeps of stage specs} ;;
         robust) specs=${ROBUST:-"robust_friction robust_torso_mass robust_leg_mass robust_leg_length robust_slope"} ;; esac
       for s in $specs; do
         for which in ${WHICH:-paper tuned}; do

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 from mjx_walk.control import posture, push, swing
 from mjx_walk.control.frames import euler_zmyx_angles, euler_zmyx_matrix
 from mjx_walk.control.phases import update_phase
-from mjx_walk.control.state import DSP, LIP, SSP_TOE, STAND, ControllerState
+from mjx_walk.control.state import DSP, LIP, SSP_HEEL, SSP_TOE, STAND, ControllerState
 from mjx_walk.sensors import RobotIndex, Sensors
 from mjx_walk.tree import pytree
 
@@ -66,6 +66,7 @@ class Tick:
     t: jax.Array  # time, s
     q_hold: jax.Array  # (nu,) standing pose (ControllerState.q_hold), rad
     rocker_offset: jax.Array  # two-point foot's extra toe-up now (rocker_offset, ramped in over the first steps), rad
+    mu_share: jax.Array  # mu_adapt: the friction the yaw cap assumes, share of the model's mu (ControllerState.mu_share)
 
 
 def _pd(kp, kd, q_d, q, qd):
@@ -164,8 +165,9 @@ def pelvis_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     tau_pel = posture.hip_torque_pcs(tau_tr, tau_gr, comp)
     tau_hip = posture.hip_joint_torques(ax[hip[k.lead]], tau_pel)
     # Switch (not the paper's): the stance-hip yaw torque kept within what the foot's friction
-    # couple can carry (mu N x the contact points' half span), so the stance foot does not spin.
-    lim = p.k_yaw_slip * idx.friction * jnp.maximum(k.f_lead, 0.0) * idx.contact_half_span
+    # couple can carry (mu N x the contact points' half span), so the stance foot does not spin;
+    # mu is the model's, times the estimate of mu_adapt (1 when that switch is off).
+    lim = p.k_yaw_slip * (idx.friction * k.mu_share) * jnp.maximum(k.f_lead, 0.0) * idx.contact_half_span
     tau_hip = tau_hip.at[0].set(jnp.where(p.k_yaw_slip > 0.0, jnp.clip(tau_hip[0], -lim, lim), tau_hip[0]))
     # Standing (STAND): both legs carry the pelvis, so both hips share its torque (the other hip
     # would be limp: its push chain carries f = 0; the leading foot then unloaded within 0.25 s).
@@ -298,6 +300,32 @@ def swing_phase(p, st: ControllerState, tar_lead, tar_land, t):
     return swing.hurried_progress(s_tar, t - st.t_phase, st.hurry, p.swing_hurry_time)
 
 
+def foot_heading(foot_R):
+    """Heading of each foot: angle of its x axis in the ground plane, about world z, rad ((2, 3, 3) -> (2,))."""
+    return jnp.arctan2(foot_R[:, 1, 0], foot_R[:, 0, 0])
+
+
+def friction_estimate(p, st: ControllerState, s: Sensors, dt):
+    """Switch mu_adapt (ours, not the paper's): the friction the yaw cap assumes, from stance-foot spin.
+
+    The stance foot's heading is taken at its touchdown. Once a stance, when that foot, loaded
+    (above f_liftoff) in single support after the first touchdown, has turned by more than
+    ``yaw_slip_turn`` (rad) from it, it has slipped: the estimate falls by ``mu_adapt`` of itself.
+    Otherwise it returns toward 1 (the model's mu) at ``mu_recover`` of the gap per second. Kept
+    within [mu_min_share, 1]; exactly 1 while the switch is off.
+    """
+    heading = foot_heading(s.foot_R)[st.stance]
+    ref = jnp.where(st.new_step, heading, st.yaw_td)
+    turn = jnp.abs(jnp.mod(heading - ref + jnp.pi, 2.0 * jnp.pi) - jnp.pi)  # wrapped to [0, pi]
+    ssp = (st.phase == SSP_HEEL) | (st.phase == SSP_TOE)
+    loaded = s.heel_force[st.stance] + s.toe_force[st.stance] > p.f_liftoff
+    seen = st.slip_seen & ~st.new_step
+    slip = ssp & loaded & (st.step > 0) & (turn > p.yaw_slip_turn) & ~seen
+    mu = jnp.where(slip, st.mu_share * (1.0 - p.mu_adapt), st.mu_share + p.mu_recover * dt * (1.0 - st.mu_share))
+    mu = jnp.clip(mu, p.mu_min_share, 1.0)
+    return st.replace(yaw_td=ref, slip_seen=seen | slip, mu_share=jnp.where(p.mu_adapt > 0.0, mu, st.mu_share))
+
+
 def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotIndex, dt):
     """One control tick of the paper's controller (pure)."""
     # Swing phase from TAR for the touchdown test, before the phase update.
@@ -309,6 +337,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     tar_land = swing.landing_tar(length, h_lead)
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
     st = update_phase(p, st, s, t, v_target, tar_lead, swing_phase(p, st, tar_lead, tar_land, t), idx, dt)
+    st = friction_estimate(p, st, s, dt)
 
     lead = st.stance
     other = 1 - lead
@@ -335,6 +364,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         reland=st.reland & ~in_double, catch=st.catch & ~in_double,
         v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3), t=t, q_hold=st.q_hold,
         rocker_offset=p.rocker_offset * jnp.clip(st.step / jnp.maximum(p.rocker_ramp_steps, 1e-6), 0.0, 1.0),
+        mu_share=st.mu_share,
     )
     tau = jnp.zeros(idx.nu)
     for law in LIMB_LAWS:

@@ -46,6 +46,9 @@ class ControllerState:
     catch: jax.Array  # bool, lateral_catch: the swing foot is going down now at the lateral landing point (a step)
     hurry: jax.Array  # bool, swing_hurry_time: this swing runs on the clock too (the lateral capture point ran past hurry_offset)
     q_hold: jax.Array  # (nu,) standing pose held in STAND (stand_hold_kp > 0), joint angles, rad
+    yaw_td: jax.Array  # mu_adapt: heading of the stance (leading) foot at its touchdown, rad
+    slip_seen: jax.Array  # bool, mu_adapt: this stance's foot has already turned past yaw_slip_turn
+    mu_share: jax.Array  # mu_adapt: the friction the yaw cap assumes, as a share of the model's mu (1 when off)
 
 
 def initial_state(f_init, t0=0.0, stance=0, phase=SSP_HEEL, q_hold=None) -> ControllerState:
@@ -63,4 +66,5 @@ def initial_state(f_init, t0=0.0, stance=0, phase=SSP_HEEL, q_hold=None) -> Cont
         push_cause=jnp.asarray(PUSH_RUNNING, jnp.int32), push_end=jnp.asarray(False), push_time=z,
         tar_push0=z, reland=jnp.asarray(False), catch=jnp.asarray(False), hurry=jnp.asarray(False),
         q_hold=jnp.zeros(21, jnp.float32) if q_hold is None else jnp.asarray(q_hold, jnp.float32),
+        yaw_td=z, slip_seen=jnp.asarray(False), mu_share=z + 1.0,
     )

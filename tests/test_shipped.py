@@ -147,12 +147,14 @@ def test_tuned_range_lip_sets_differ_from_tuned_range_top_lean_in_their_switches
 
 def test_tuned_range_grip_is_tuned_range_lip_with_the_friction_estimate_only():
     """configs/tuned_range_grip.toml is tuned_range_lip with mu_adapt on (a switch) over the
-    k_yaw_slip cap that tuned_range_lip already has; every other value equal."""
+    k_yaw_slip cap that tuned_range_lip already has, and that switch's floor; every other value equal."""
     from mjx_walk import configio
 
     lip, grip = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
                  for n in ("tuned_range_lip", "tuned_range_grip"))
     assert lip["controller"]["mu_adapt"] == 0.0 and grip["controller"]["mu_adapt"] > 0.0
     assert grip["controller"]["k_yaw_slip"] > 0.0, "the estimate acts through the k_yaw_slip cap"
+    assert grip["controller"]["mu_min_share"] > lip["controller"]["mu_min_share"]
     grip["controller"]["mu_adapt"] = 0.0
+    grip["controller"]["mu_min_share"] = lip["controller"]["mu_min_share"]  # acts only while mu_adapt > 0
     assert lip == grip

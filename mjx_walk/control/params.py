@@ -39,7 +39,7 @@ class ControllerConfig:
     kd_pelvis: float = 50.0  # N m s/rad
     k_yaw_slip: float = 0.0  # switch (not the paper's): > 0 caps the stance-hip yaw torque at this share of the foot's friction couple (mu N x half span), N m per N m
     mu_adapt: float = 0.0  # switch (not the paper's): > 0 lowers the friction the k_yaw_slip cap assumes by this share of itself at each stance whose loaded foot turns on the floor by more than yaw_slip_turn since its touchdown (the estimate is a share of the model's mu) (0: off, the model's mu)
-    yaw_slip_turn: float = 0.14  # mu_adapt: turn of the stance foot since touchdown, loaded in single support, past which it has slipped, rad (nominal floor: <= 0.06 at 0.69 m/s, <= 0.12 at 1.2 m/s)
+    yaw_slip_turn: float = 0.2  # mu_adapt: turn of the stance foot since touchdown, loaded in single support, past which it has slipped, rad (nominal floor: <= 0.06 at 0.69 m/s, <= 0.12 at 1.2 m/s; 0.14 lost 1.2 m/s)
     mu_recover: float = 0.05  # mu_adapt: rate at which the friction estimate returns toward the model's mu, share of the gap per second, 1/s
     mu_min_share: float = 0.3  # mu_adapt: floor of the friction estimate, share of the model's mu
     comp_full_waist: float = 0.0  # switch (not the paper's): > 0.5 compensates the whole waist torque (push part, eq. 9) and the other hip at the stance hip, not eq. (16) alone

@@ -2,7 +2,7 @@
 from stance-foot spin.
 
 References, none of them the law retyped:
-- the heading of a foot is the yaw of a rotation built as Rz(yaw) Ry(pitch) Rx(roll) by MuJoCo's own
+- the heading of a foot (the yaw of eq. (10)'s angles, frames.euler_zmyx_angles) is the yaw of a rotation built as Rz(yaw) Ry(pitch) Rx(roll) by MuJoCo's own
   ``mju_euler2Quat`` / ``mju_quat2Mat`` (any pitch and roll below 90 degrees);
 - the estimate after k stances whose loaded foot turned past the threshold is (1 - a)^k, and after
   n ticks without one 1 - (1 - m0)(1 - r dt)^n (closed forms), clipped at its floor;
@@ -20,7 +20,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from mjx_walk.control.controller import control_step, foot_heading, friction_estimate
+from mjx_walk.control.controller import control_step, friction_estimate
+from mjx_walk.control.frames import euler_zmyx_angles
 from mjx_walk.control.params import ControllerConfig, to_params
 from mjx_walk.control.state import DSP, SSP_HEEL, SSP_TOE, initial_state
 
@@ -42,7 +43,7 @@ def test_heading_is_the_yaw_of_a_tilted_foot():
         pitch, roll = rng.uniform(-1.2, 1.2, 2), rng.uniform(-1.2, 1.2, 2)
         R = np.stack([_mat(*a) for a in zip(yaw, pitch, roll)])
         # the yaw of Rz Ry Rx is the heading of the body's x axis for any pitch; a roll about x leaves it
-        np.testing.assert_allclose(np.asarray(foot_heading(jnp.asarray(R))), yaw, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(euler_zmyx_angles(jnp.asarray(R))[0]), yaw, atol=1e-5)
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +105,7 @@ def test_the_cap_scales_with_the_estimate_on_a_mujoco_state():
     step = jax.jit(lambda p, st: control_step(p, st, s, jnp.float32(1.0), jnp.float32(0.8), idx, DT))
     st0 = initial_state(150.0).replace(phase=jnp.int32(SSP_HEEL), stance=jnp.int32(0), step=jnp.int32(3),
                                        t_phase=jnp.float32(0.9), t_step=jnp.float32(0.9),
-                                       yaw_td=foot_heading(s.foot_R)[0])
+                                       yaw_td=euler_zmyx_angles(s.foot_R[0])[0])
     yaw_joint = int(idx.hip[0, 0])
 
     def tau(k_yaw_slip, mu_share):

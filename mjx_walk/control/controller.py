@@ -300,11 +300,6 @@ def swing_phase(p, st: ControllerState, tar_lead, tar_land, t):
     return swing.hurried_progress(s_tar, t - st.t_phase, st.hurry, p.swing_hurry_time)
 
 
-def foot_heading(foot_R):
-    """Heading of each foot: angle of its x axis in the ground plane, about world z, rad ((2, 3, 3) -> (2,))."""
-    return jnp.arctan2(foot_R[:, 1, 0], foot_R[:, 0, 0])
-
-
 def friction_estimate(p, st: ControllerState, s: Sensors, dt):
     """Switch mu_adapt (ours, not the paper's): the friction the yaw cap assumes, from stance-foot spin.
 
@@ -314,7 +309,7 @@ def friction_estimate(p, st: ControllerState, s: Sensors, dt):
     Otherwise it returns toward 1 (the model's mu) at ``mu_recover`` of the gap per second. Kept
     within [mu_min_share, 1]; exactly 1 while the switch is off.
     """
-    heading = foot_heading(s.foot_R)[st.stance]
+    heading = euler_zmyx_angles(s.foot_R[st.stance])[0]  # yaw of eq. (10): the foot's x axis about world z
     ref = jnp.where(st.new_step, heading, st.yaw_td)
     turn = jnp.abs(jnp.mod(heading - ref + jnp.pi, 2.0 * jnp.pi) - jnp.pi)  # wrapped to [0, pi]
     ssp = (st.phase == SSP_HEEL) | (st.phase == SSP_TOE)

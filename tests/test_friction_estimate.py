@@ -82,6 +82,15 @@ def test_each_stance_that_turns_past_the_threshold_lowers_the_estimate_once(sens
     assert _stance(sensors, CFG, [0.3, 0.6, 0.9], touchdown=False) == pytest.approx(0.8, rel=1e-5)
 
 
+def test_turns_of_the_first_steps_are_not_counted(sensors):
+    # the launch from standing turns the feet on any floor: with mu_skip_steps 8 a stance of step
+    # 8 that turns past the threshold leaves the estimate alone, one of step 9 lowers it
+    cfg = dataclasses.replace(CFG, mu_skip_steps=8.0)
+    assert _stance(sensors, cfg, [0.3, -0.3], step=8) == 1.0
+    assert _stance(sensors, cfg, [0.3, -0.3], step=9) == pytest.approx(0.8 ** 2, rel=1e-5)
+    assert _stance(sensors, CFG, [0.3, -0.3], step=8) == pytest.approx(0.8 ** 2, rel=1e-5)  # default: counted
+
+
 def test_no_slip_lets_the_estimate_recover_as_the_closed_form(sensors):
     cfg = dataclasses.replace(CFG, mu_recover=0.5)
     n = 300

@@ -157,4 +157,5 @@ def test_tuned_range_grip_is_tuned_range_lip_with_the_friction_estimate_only():
     assert grip["controller"]["mu_min_share"] > lip["controller"]["mu_min_share"]
     grip["controller"]["mu_adapt"] = 0.0
     grip["controller"]["mu_min_share"] = lip["controller"]["mu_min_share"]  # acts only while mu_adapt > 0
+    grip["controller"]["mu_skip_steps"] = lip["controller"]["mu_skip_steps"]  # the same
     assert lip == grip

@@ -304,7 +304,8 @@ def friction_estimate(p, st: ControllerState, s: Sensors, dt):
     """Switch mu_adapt (ours, not the paper's): the friction the yaw cap assumes, from stance-foot spin.
 
     The stance foot's heading is taken at its touchdown. Once a stance, when that foot, loaded
-    (above f_liftoff) in single support after the first touchdown, has turned by more than
+    (above f_liftoff) in single support after the first touchdown (after ``mu_skip_steps`` steps:
+    the launch from standing turns the feet on any floor), has turned by more than
     ``yaw_slip_turn`` (rad) from it, it has slipped: the estimate falls by ``mu_adapt`` of itself.
     Otherwise it returns toward 1 (the model's mu) at ``mu_recover`` of the gap per second. Kept
     within [mu_min_share, 1]; exactly 1 while the switch is off.
@@ -315,7 +316,7 @@ def friction_estimate(p, st: ControllerState, s: Sensors, dt):
     ssp = (st.phase == SSP_HEEL) | (st.phase == SSP_TOE)
     loaded = s.heel_force[st.stance] + s.toe_force[st.stance] > p.f_liftoff
     seen = st.slip_seen & ~st.new_step
-    slip = ssp & loaded & (st.step > 0) & (turn > p.yaw_slip_turn) & ~seen
+    slip = ssp & loaded & (st.step > jnp.maximum(p.mu_skip_steps, 0.0)) & (turn > p.yaw_slip_turn) & ~seen
     mu = jnp.where(slip, st.mu_share * (1.0 - p.mu_adapt), st.mu_share + p.mu_recover * dt * (1.0 - st.mu_share))
     mu = jnp.clip(mu, p.mu_min_share, 1.0)
     return st.replace(yaw_td=ref, slip_seen=seen | slip, mu_share=jnp.where(p.mu_adapt > 0.0, mu, st.mu_share))

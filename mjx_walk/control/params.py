@@ -22,7 +22,7 @@ class ControllerConfig:
     k2: float = 26.0  # N per (m/s), = k_d / T
     f_init: float = 150.0  # f(0), N
     f_start: float = 0.0  # standing start: the first push out of STAND (the manual start), N (0: f(0) = f_init); eq. (3) then starts from f_init
-    f_min: float = 0.0  # lower bound of the push magnitude, N
+    f_min: float = 0.0  # switch (not the paper's): > 0 floors the push magnitude of eq. (3) at this, so a walker coasting above its target still pushes, N (0: off, eq. (3)'s f >= 0)
     push_sweep: float = 0.022  # the push ends when TAR over the leading heel has risen by this much since the push began, rad (sensor event)
     push_min_time: float = 0.02  # the trailing foot's lift-off ends the push only after this, s
     push_max_time: float = 0.30  # guard: longest push in one double support, s (ends on the timer)
@@ -42,6 +42,7 @@ class ControllerConfig:
     yaw_slip_turn: float = 0.2  # mu_adapt: turn of the stance foot since touchdown, loaded in single support, past which it has slipped, rad (nominal floor: <= 0.06 at 0.69 m/s, <= 0.12 at 1.2 m/s; 0.14 lost 1.2 m/s)
     mu_recover: float = 0.05  # mu_adapt: rate at which the friction estimate returns toward the model's mu, share of the gap per second, 1/s
     mu_min_share: float = 0.3  # mu_adapt: floor of the friction estimate, share of the model's mu
+    mu_skip_steps: float = 0.0  # mu_adapt: a turn counts only after this many steps from the start (the launch from standing turns the stance foot 0.2-0.7 rad on the nominal floor at 1.2 m/s, steps 2-8), steps (0: from the first touchdown)
     comp_full_waist: float = 0.0  # switch (not the paper's): > 0.5 compensates the whole waist torque (push part, eq. 9) and the other hip at the stance hip, not eq. (16) alone
     # Knee held fixed in stance and push.
     knee_stance: float = 0.05  # rad

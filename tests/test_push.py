@@ -36,6 +36,22 @@ def test_eq5_cap_makes_eq4_leading_force_zero():
         assert float(push.leading_leg_force(1.1 * cap, phi, v, m, l)) < 0
 
 
+def test_push_floor_f_min_only_raises_what_eq3_and_the_cap_give():
+    """f_min (a switch, not the paper's): the push is eq. (2)'s PD (finite differences), capped where
+    eq. (4)'s leading-leg force reaches 0 (found from two evaluations of it), and then raised to f_min."""
+    kp, kd, T, m = 200.0, 90.0, 0.4, 30.0
+    for _ in range(200):
+        f_prev, e1, e2 = rng.uniform(0, 150), rng.normal(0, 0.2), rng.normal(0, 0.2)
+        phi, v, l, f_min = rng.uniform(0.1, 0.8), rng.uniform(0.0, 1.2), 0.8, rng.choice([0.0, 40.0])
+        f_pd = f_prev + kp * e1 + kd * (e1 - e2) / T  # eq. (2), e(i-1) - e(i-2) over one step T
+        a0, a1 = (float(push.leading_leg_force(x, phi, v, m, l)) for x in (0.0, 1.0))
+        cap = -a0 / (a1 - a0)  # eq. (4) is affine in f: its zero
+        want = max(min(f_pd, cap), f_min)
+        got, capped = push.push_force_at_touchdown(f_prev, e1, e2, kp, kd / T, f_min, phi, v, m, l)
+        assert float(got) == pytest.approx(want, rel=1e-4, abs=1e-3)
+        assert bool(capped) == (f_pd > cap)
+
+
 def test_eq6_direction():
     for _ in range(20):
         p, o = rng.normal(size=3), rng.normal(size=3)

@@ -159,3 +159,15 @@ def test_tuned_range_grip_is_tuned_range_lip_with_the_friction_estimate_only():
     grip["controller"]["mu_min_share"] = lip["controller"]["mu_min_share"]  # acts only while mu_adapt > 0
     grip["controller"]["mu_skip_steps"] = lip["controller"]["mu_skip_steps"]  # the same
     assert lip == grip
+
+
+def test_tuned_range_wide_is_tuned_range_grip_with_the_push_floor_only():
+    """configs/tuned_range_wide.toml is tuned_range_grip with f_min (a switch, the push floor) on;
+    every other value equal."""
+    from mjx_walk import configio
+
+    grip, wide = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                  for n in ("tuned_range_grip", "tuned_range_wide"))
+    assert grip["controller"]["f_min"] == 0.0 and wide["controller"]["f_min"] > 0.0
+    wide["controller"]["f_min"] = 0.0
+    assert grip == wide

@@ -171,3 +171,15 @@ def test_tuned_range_wide_is_tuned_range_grip_with_the_push_floor_only():
     assert grip["controller"]["f_min"] == 0.0 and wide["controller"]["f_min"] > 0.0
     wide["controller"]["f_min"] = 0.0
     assert grip == wide
+
+
+def test_tuned_range_up_is_tuned_range_wide_with_the_higher_turn_threshold_only():
+    """configs/tuned_range_up.toml is tuned_range_wide with mu_adapt's yaw_slip_turn raised (the
+    uphill's steady foot turns stay under it); every other value equal."""
+    from mjx_walk import configio
+
+    wide, up = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                for n in ("tuned_range_wide", "tuned_range_up"))
+    assert up["controller"]["yaw_slip_turn"] > wide["controller"]["yaw_slip_turn"]
+    up["controller"]["yaw_slip_turn"] = wide["controller"]["yaw_slip_turn"]
+    assert wide == up

@@ -183,3 +183,21 @@ def test_tuned_range_up_is_tuned_range_wide_with_the_higher_turn_threshold_only(
     assert up["controller"]["yaw_slip_turn"] > wide["controller"]["yaw_slip_turn"]
     up["controller"]["yaw_slip_turn"] = wide["controller"]["yaw_slip_turn"]
     assert wide == up
+
+
+def test_tuned_range_up_cross_is_tuned_range_up_with_tuned_range_crosss_crossing_switches():
+    """configs/tuned_range_up_cross.toml is tuned_range_up with tuned_range_cross's crossing step
+    and uncrossing swing (step_width_min, swing_width_min, uncross_behind at its values), that
+    swing started only for a sole across the stance sole (uncross_width 0); every other value equal."""
+    from mjx_walk import configio
+
+    up, cross, upc = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                      for n in ("tuned_range_up", "tuned_range_cross", "tuned_range_up_cross"))
+    keys = ("step_width_min", "swing_width_min", "uncross_behind")
+    for k in keys:
+        assert upc["controller"][k] == cross["controller"][k] != up["controller"][k], k
+        upc["controller"][k] = up["controller"][k]
+    assert cross["controller"]["uncross_width"] == up["controller"]["uncross_width"] == 1.0
+    assert upc["controller"]["uncross_width"] == 0.0
+    upc["controller"]["uncross_width"] = up["controller"]["uncross_width"]
+    assert up == upc

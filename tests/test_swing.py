@@ -351,3 +351,23 @@ def test_step_capture_lands_where_the_integrated_pendulum_gets_over():
     behind = jnp.array([0.0, -0.2, 0.85])  # the mass centre behind the stance ankle
     _, y_floor = swing.landing_point(behind, jnp.array([0.0, 0.1, 0.0]), 0.3, 0.1, 0.1, 1.0, 0.0, slow, 0.0, ankle_y)
     assert float(y_floor) == pytest.approx(ankle_y + swing.STEP_FLOOR)  # the law's floor, not behind it
+
+
+def test_uncross_width_holds_only_a_sole_across_the_stance_sole():
+    """``start`` (``uncross_width``): with 0, a swing sole behind the stance sole and merely narrow
+    (0 < d < width_min to its own side) keeps its target bitwise; one across it (d < 0) is held a
+    foot length + 5 cm behind the stance sole, out at the landing point's X, as with the default
+    (start = width_min). Numbers worked by hand: stance sole at x 0.35, y 0; back 0.25 m."""
+    wmin, back = np.float32(0.06), np.float32(0.25)
+    stance = np.array([0.35, 0.0, 0.05], np.float32)
+    t = np.array([0.40, 0.2, 0.1], np.float32)
+    for side in (1.0, -1.0):
+        x_land = np.float32(0.35 + side * 0.15)
+        narrow = np.array([0.35 + side * 0.03, -0.3, 0.05], np.float32)   # 3 cm to its own side
+        across = np.array([0.35 - side * 0.05, -0.3, 0.05], np.float32)   # 5 cm across
+        held = np.array([x_land, -0.25, 0.1], np.float32)
+        for start, sole, want in ((None, narrow, held), (np.float32(0.0), narrow, t),
+                                  (None, across, held), (np.float32(0.0), across, held),
+                                  (np.float32(1.0), narrow, held)):
+            out = np.asarray(swing.uncross_behind(t, sole, stance, side, wmin, back, True, x_land, start))
+            np.testing.assert_array_equal(out, want)

@@ -124,7 +124,8 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     target = swing.passing_clearance(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
                                      p.swing_width_min, foot)
     target = swing.uncross_behind(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
-                                  p.swing_width_min, foot + 0.05, p.uncross_behind > 0.5, x_land)
+                                  p.swing_width_min, foot + 0.05, p.uncross_behind > 0.5, x_land,
+                                  p.uncross_width)
     # stall_repush, lateral_catch: down at the lateral landing point, sagittally where the ankle is now
     down = jnp.stack([x_land, s.joint_anchor[ap[o]][1], ground + idx.ankle_height - 0.01])
     target = jnp.where(k.reland | k.catch, down, target)

@@ -141,7 +141,7 @@ def passing_clearance(target, swing_sole, stance_sole, side_sign, width_min, ove
     return jnp.asarray(target).at[0].set(jnp.where(width_min > 0.0, x, target[0]))  # 0: exactly off
 
 
-def uncross_behind(target, swing_sole, stance_sole, side_sign, width_min, back, on, x_land):
+def uncross_behind(target, swing_sole, stance_sole, side_sign, width_min, back, on, x_land, start=None):
     """Swing ankle target held ``back`` (m) behind the stance sole, and out at the landing point's
     lateral ``x_land`` (m) at once, while the swing sole, still behind the stance sole, is not yet
     ``width_min`` (m) to its own side (ours, ``uncross_behind``): a foot that lifts off across the
@@ -150,11 +150,14 @@ def uncross_behind(target, swing_sole, stance_sole, side_sign, width_min, back, 
 
     ``side_sign``: +1 when the swing leg is on +X. With ``on`` false, the swing sole already to
     its side or level with the stance sole, or a landing point itself across (a crossing step),
-    the target is unchanged (bitwise).
+    the target is unchanged (bitwise). ``start`` (m, default ``width_min``): the hold applies only
+    while the swing sole is less than ``min(width_min, start)`` to its own side; 0 holds only a
+    foot across the stance sole, not one that is merely narrow (``uncross_width``).
     """
     d = side_sign * (swing_sole[0] - stance_sole[0])  # > 0: the swing sole on its own side
     d_land = side_sign * (x_land - stance_sole[0])
-    held = on & (d < width_min) & (swing_sole[1] < stance_sole[1]) & (d_land >= width_min)
+    below = width_min if start is None else jnp.minimum(width_min, start)
+    held = on & (d < below) & (swing_sole[1] < stance_sole[1]) & (d_land >= width_min)
     out = jnp.stack([x_land, jnp.minimum(target[1], stance_sole[1] - back), target[2]])
     return jnp.where(held, out, jnp.asarray(target))
 

@@ -307,3 +307,21 @@ def test_repush_eq3_closes_a_step_for_eq3_at_the_re_landing(idx):
     assert float(on.e1) == pytest.approx(e_last, rel=1e-4) and not bool(on.cap_active)
     assert float(on.t_step) == pytest.approx(0.4) and float(on.y_step) == pytest.approx(0.03)
     assert float(off.f_push) == pytest.approx(f_prev) and float(off.t_step) == 0.0
+
+
+def test_hurry_cross_hurries_the_swing_when_the_capture_point_runs_past_the_far_side(idx):
+    """hurry_cross: left stance, sole at x = -0.075 m, the swing (right) leg on +X. Mass centre at
+    x = -0.1, 0.9 m up, moving -X at 0.3 m/s: capture point -0.1 - 0.3 sqrt(0.9 / 9.81) = -0.1909 m,
+    0.116 m past the stance sole on its far side (worked out by hand), where only a crossing step
+    catches it. hurry_cross 0.1 latches the hurry, 0.12 does not, 0 (off) does not; the toward-swing
+    trigger (hurry_offset) does not see it."""
+    far = dict(com=[-0.1, 0.0, 0.9], torso_com_vel=[-0.3, 0.7, 0.0], heel_force=[250.0, 0.0])
+    st0 = initial_state(100.0).replace(t_phase=jnp.float32(0.0))
+    hurry = lambda **kw: bool(run(params(swing_hurry_time=0.25, min_swing_time=0.15, **kw), st0, sensors(**far), 0.05, idx).hurry)
+    assert hurry(hurry_offset=1.0, hurry_cross=0.1)
+    assert not hurry(hurry_offset=1.0, hurry_cross=0.12)
+    assert not hurry(hurry_offset=0.15, hurry_cross=0.0)
+    assert not bool(run(params(hurry_cross=0.1), st0, sensors(**far), 0.05, idx).hurry)  # swing_hurry_time 0: off
+    # the toward-swing side (0.166 m past it) is not a crossing: hurry_cross alone leaves it
+    drift = dict(com=[0.0, 0.0, 0.9], torso_com_vel=[0.3, 0.7, 0.0], heel_force=[250.0, 0.0])
+    assert not bool(run(params(swing_hurry_time=0.25, hurry_offset=1.0, hurry_cross=0.05), st0, sensors(**drift), 0.05, idx).hurry)

@@ -67,6 +67,7 @@ class ControllerConfig:
     catch_offset: float = 0.12  # lateral_catch: that distance, m
     swing_hurry_time: float = 0.0  # switch (not the paper's): > 0 once the lateral capture point runs past the stance sole toward the swing side by hurry_offset, the swing phase runs at least at (time since lift-off) / this, s, so the foot lands that soon (0: off, the swing on TAR alone)
     hurry_offset: float = 0.15  # swing_hurry_time: that distance, m (< 0: every swing, whatever the capture point: a clock floor under TAR's phase)
+    hurry_cross: float = 0.0  # swing_hurry_time: > 0 also hurries a swing once the lateral capture point runs this far past the stance sole on its far side, where only a crossing step (step_width_min < 0) catches it, m (0: off, bit for bit)
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     swing_reach: float = 0.0  # once the swing phase has ended (s = 1) without touchdown, the ankle target goes on down by this much per rad of TAR past the landing TAR, m/rad (0: off, the target stays 1 cm below the floor)

@@ -63,8 +63,10 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     catch = st.catch | catch_now
     # swing_hurry_time (not the paper's): the same capture point past hurry_offset makes this
     # swing run on the clock as well as on TAR (swing.hurried_progress), latched until touchdown;
-    # hurry_offset < 0 hurries every swing (a clock floor under TAR's phase).
-    hurry = st.hurry | ((p.swing_hurry_time > 0.0) & in_ssp & ((cp_off > p.hurry_offset) | (p.hurry_offset < 0.0)))
+    # hurry_offset < 0 hurries every swing (a clock floor under TAR's phase); hurry_cross > 0 also
+    # hurries it when that capture point runs hurry_cross past the stance sole on the far side.
+    crossing = (p.hurry_cross > 0.0) & (cp_off < -p.hurry_cross)
+    hurry = st.hurry | ((p.swing_hurry_time > 0.0) & in_ssp & ((cp_off > p.hurry_offset) | (p.hurry_offset < 0.0) | crossing))
     touchdown = (touchdown | (in_ssp & st.catch & (t_in > p.min_swing_time) & (f_other > p.f_contact))) \
         & ~st.reland & ~stall
 

@@ -123,8 +123,10 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     foot = idx.heel_to_ankle + idx.toe_to_ankle  # a sole's length, m
     target = swing.passing_clearance(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
                                      p.swing_width_min, foot)
+    # (foot + 0.05) rounded once as before, then the change: uncross_back 0.05 is bit for bit the old hold
+    back = (foot + 0.05) + (p.uncross_back - 0.05)
     target = swing.uncross_behind(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
-                                  p.swing_width_min, foot + 0.05, p.uncross_behind > 0.5, x_land,
+                                  p.swing_width_min, back, p.uncross_behind > 0.5, x_land,
                                   p.uncross_width)
     # stall_repush, lateral_catch: down at the lateral landing point, sagittally where the ankle is now
     down = jnp.stack([x_land, s.joint_anchor[ap[o]][1], ground + idx.ankle_height - 0.01])

@@ -72,8 +72,9 @@ class ControllerConfig:
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     swing_reach: float = 0.0  # once the swing phase has ended (s = 1) without touchdown, the ankle target goes on down by this much per rad of TAR past the landing TAR, m/rad (0: off, the target stays 1 cm below the floor)
     swing_width_min: float = 0.0  # while the feet overlap fore-aft, the swing ankle target at least this far to the swing side of the stance sole, m (0: off)
-    uncross_behind: float = 0.0  # switch (not the paper's): > 0.5 holds the swing ankle target a foot length + 5 cm behind the stance sole, and out at the landing point's lateral position, while the swing sole, behind it, is less than swing_width_min to its own side and the landing point is not (a foot that lifts off across the stance foot comes round behind it)
+    uncross_behind: float = 0.0  # switch (not the paper's): > 0.5 holds the swing ankle target a foot length + uncross_back behind the stance sole, and out at the landing point's lateral position, while the swing sole, behind it, is less than swing_width_min to its own side and the landing point is not (a foot that lifts off across the stance foot comes round behind it)
     uncross_width: float = 1.0  # uncross_behind's hold only while the swing sole is less than min(swing_width_min, this) to its own side, m (1: swing_width_min, as before, bit for bit; 0: only a sole across the stance sole, not a narrow one)
+    uncross_back: float = 0.05  # uncross_behind: the hold's ankle target this far more than a sole's length behind the stance sole, m
     k_yaw_swing: float = 0.0  # swing hip yaw target per rad of pelvis yaw (world), keeps the foot pointing ahead
     # Lateral balance (ours): landing at the capture point plus a step width.
     step_width: float = 0.03  # lateral landing offset from the capture point, m

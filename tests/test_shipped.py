@@ -201,3 +201,16 @@ def test_tuned_range_up_cross_is_tuned_range_up_with_tuned_range_crosss_crossing
     assert upc["controller"]["uncross_width"] == 0.0
     upc["controller"]["uncross_width"] = up["controller"]["uncross_width"]
     assert up == upc
+
+
+def test_tuned_range_up_reach_is_tuned_range_up_cross_with_tuned_range_reachs_swing_reach():
+    """configs/tuned_range_up_reach.toml is tuned_range_up_cross with tuned_range_reach's swing
+    that reaches for the floor (swing_reach at its value); every other value equal."""
+    from mjx_walk import configio
+
+    upc, reach, upr = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                       for n in ("tuned_range_up_cross", "tuned_range_reach", "tuned_range_up_reach"))
+    assert upr["controller"]["swing_reach"] == reach["controller"]["swing_reach"] > 0.0
+    assert upc["controller"]["swing_reach"] == 0.0
+    upr["controller"]["swing_reach"] = 0.0
+    assert upc == upr

@@ -260,6 +260,46 @@ def test_speed_with_falls_scores_the_walkers_that_stand_in_a_candidate_that_lost
         parse_tune_spec('[objective]\nspeed_with_falls = -1\n' + GAIN)
 
 
+def test_bar_miss_as_fall_ranks_a_walker_off_its_speed_bar_with_the_falls():
+    """``bar_miss_as_fall`` = m: a walker that stands but misses its speed bar counts as lost m x
+    its soft miss of the scenario (a per-walker loop here), a fallen one keeps its fall time; so a
+    candidate that keeps every walker up by leaving the bar ranks below one whose walkers all
+    stand within it, and beside the ones that lose walkers. Off (0, the default) nothing changes."""
+    txt = '[objective]\nspeed_err_rms = 1.0\nspeed_bar_miss = 1.0\nspeed_with_falls = 1.0\n'
+    base = parse_tune_spec(txt + GAIN)
+    assert base.weights["bar_miss_as_fall"] == 0.0
+    on = parse_tune_spec(txt + 'bar_miss_as_fall = 0.5\n' + GAIN)
+    T = base.duration
+    rows = [_row(rms=0.01, mx=0.02), _row(rms=0.01, mx=0.03), _row(rms=0.012, mx=0.04),  # all within the bar
+            _row(rms=0.02, mx=0.06), _row(rms=0.5, mx=0.9), _row(rms=0.01, mx=0.02),  # two up off the bar
+            _row(fell=True, t_fall=0.8 * T), _row(rms=0.01, mx=0.02), _row(rms=0.01, mx=0.02)]  # one late fall
+    res = Results.from_rows(rows)
+    j, parts = {}, {}
+    for name, sp in (("off", base), ("on", on)):
+        sp = dataclasses.replace(sp, population=3, cases=(dataclasses.replace(sp.cases[0], seeds=3),))
+        parts[name] = tune.objective(sp, res, np.ones(3, bool), np.zeros(3))
+        j[name] = parts[name]["objective"]
+    np.testing.assert_array_equal(j["on"][0], j["off"][0])  # within the bar: unchanged, < J_FALL
+    assert j["off"][1] < tune.J_FALL < j["on"][1]  # off: all up; on: ranked with the falls
+    for c in range(3):  # the lost shares, walker by walker
+        want_lost, surv, n_up = 0.0, 0.0, 0
+        for r in rows[3 * c:3 * c + 3]:
+            if r["fell"]:
+                want_lost += (1 - r["t_fall"] / T) / 3
+                continue
+            miss = 0.5 * min(max(r["speed_err_rms"] / 0.015 - 1, 0), 1) + 0.5 * min(max(r["speed_err_max"] / 0.05 - 1, 0), 1)
+            want_lost += min(0.5 * miss, 1.0) / 3
+            if miss == 0:
+                surv += r["speed_err_rms"] + miss
+                n_up += 1
+        if want_lost > 0:
+            assert math.isclose(j["on"][c], tune.J_FALL + 10 * want_lost + surv / max(n_up, 1), rel_tol=1e-9), c
+    assert list(parts["on"]["walkers_up"]) == [3, 3, 2]  # the physical count: walkers that stand
+    assert j["on"][0] < j["on"][1] and j["on"][0] < j["on"][2]
+    with pytest.raises(TuneSpecError, match="bar_miss_as_fall"):
+        parse_tune_spec('[objective]\nbar_miss_as_fall = 2\n' + GAIN)
+
+
 def test_walker_lost_counts_the_earlier_of_fall_and_divergence():
     lost = tune.walker_lost(Results.from_rows([_row(), _row(fell=True, t_fall=1.0),
                                                 _row(fell=True, t_fall=1.5, diverged=True, t_div=0.5)]), 2.0)

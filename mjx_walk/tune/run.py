@@ -10,6 +10,11 @@ any candidate whose walkers all stay up:
   the better; with ``[objective] speed_with_falls`` = w > 0, plus w times the survivors' terms
   below averaged over the candidate's walkers that stayed up (at most 4.9), so a search whose
   every candidate loses a walker (hard pushes) still scores the speed of the walkers that stand;
+- with ``[objective] bar_miss_as_fall`` = m > 0, a walker that stands but misses its speed bar
+  counts as lost ``m * speed_bar_miss`` of the scenario (in [0, 1]), as if it had fallen that
+  late: a candidate whose tracking walkers leave the bar ranks with those that lose walkers, so
+  a push tune cannot buy survival with the speed regulation (a case with ``bar = [1, 1]``, such as a
+  pushed one, misses only past 100 % error);
 - all up: ``J = w_rms * mean RMS step-speed error + w_max * mean worst-step error + w_cot * mean
   cost of transport + w_bar * mean speed_bar_miss + w_yaw * mean pelvis_yaw_max`` (each metric
   clipped to [0, 3], ``J`` kept below 10; ``speed_bar_miss``, in [0, 1] a walker, is a soft count
@@ -41,7 +46,7 @@ from mjx_walk.atomic import write_atomic, write_text_atomic
 from mjx_walk.provenance import git_revision, versions
 from mjx_walk.config import Config
 from mjx_walk.sweep.store import now
-from mjx_walk.tune.spec import FALLS_KEY, FORMAT, MANIFEST, OBJECTIVE_TERMS, STATE_FILE, Gain, TuneError, TuneSpec
+from mjx_walk.tune.spec import FALLS_KEY, FORMAT, MISS_KEY, MANIFEST, OBJECTIVE_TERMS, STATE_FILE, Gain, TuneError, TuneSpec
 
 J_FALL = 10.0  # objective floor of a candidate that loses a walker
 J_INVALID = 25.0  # objective of a candidate whose gains the config refuses
@@ -152,7 +157,11 @@ def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -
                                                   bar_rms[None, :], bar_max[None, :])
     terms = {k: v.mean(axis=1) for k, v in per_walker.items()}
     surv = sum(spec.weights.get(k, 0.0) * terms[k] for k in OBJECTIVE_TERMS)
-    stayed = lost == 0  # (P, W)
+    standing = lost == 0  # (P, W): neither fell nor diverged
+    w_miss = spec.weights.get(MISS_KEY, 0.0)
+    if w_miss > 0.0:  # a standing walker outside its bar: lost as much as it misses (a fall keeps its time)
+        lost = np.where(standing, np.clip(w_miss * per_walker["speed_bar_miss"], 0.0, 1.0), lost)
+    stayed = lost == 0  # (P, W): stood (and, with bar_miss_as_fall, tracked within its bar)
     up = stayed.all(axis=1)
     j_fall = J_FALL + 10.0 * lost.mean(axis=1)
     w_falls = spec.weights.get(FALLS_KEY, 0.0)
@@ -164,7 +173,7 @@ def objective(spec: TuneSpec, results, valid: np.ndarray, penalty: np.ndarray) -
     j = np.where(up, np.minimum(surv, J_FALL - 1e-3), j_fall)
     j = np.where(valid, j, J_INVALID) + penalty
     return {"objective": j, "lost": lost.mean(axis=1), "all_up": up,
-            "walkers_up": stayed.sum(axis=1), **terms}
+            "walkers_up": standing.sum(axis=1), **terms}
 
 
 # ----------------------------------------------------------------------------- CMA-ES state

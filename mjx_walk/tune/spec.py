@@ -27,6 +27,7 @@ _TOP = ("base", "name", "description", "tune", "settings", "objective", "gain", 
 _TUNE = ("seed", "population", "generations", "sigma", "resample", "box_penalty", "baseline")
 OBJECTIVE_TERMS = ("speed_err_rms", "speed_err_max", "cost_of_transport", "speed_bar_miss", "pelvis_yaw_max")
 FALLS_KEY = "speed_with_falls"  # weight of the survivors' terms in a candidate that lost a walker (0: not scored)
+MISS_KEY = "bar_miss_as_fall"  # in [0, 1]: a standing walker outside its speed bar counts as this x its miss lost (0: off)
 BAR_KEYS = ("bar_rms", "bar_max")  # the speed bar that speed_bar_miss measures against (fractions)
 BAR_DEFAULT = (0.015, 0.05)  # issue #13's bar: RMS step-speed error <= 1.5 %, worst step <= 5 %
 _GAIN = ("name", "min", "max", "log", "init")
@@ -295,15 +296,17 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
     baseline = opts.get("baseline", True)
     if not isinstance(baseline, bool):
         raise TuneSpecError(f"tune.baseline must be true or false, got {baseline!r}")
-    w = _keys("[objective]", raw.get("objective", {}), OBJECTIVE_TERMS + BAR_KEYS + (FALLS_KEY,))
+    w = _keys("[objective]", raw.get("objective", {}), OBJECTIVE_TERMS + BAR_KEYS + (FALLS_KEY, MISS_KEY))
     weights = {"speed_err_rms": 1.0, "speed_err_max": 0.0, "cost_of_transport": 0.0, "speed_bar_miss": 0.0,
-               "pelvis_yaw_max": 0.0, FALLS_KEY: 0.0}
+               "pelvis_yaw_max": 0.0, FALLS_KEY: 0.0, MISS_KEY: 0.0}
     bar = dict(zip(BAR_KEYS, BAR_DEFAULT))
     for k, v in w.items():
         if k in BAR_KEYS:
             bar[k] = float(_num(f"objective.{k}", v, 1e-4, 1.0))
         elif k == FALLS_KEY:
             weights[k] = float(_num(f"objective.{k}", v, 0.0, 10.0))
+        elif k == MISS_KEY:
+            weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
         else:
             weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
     title, desc, base_path, settings = sweep.spec_header(raw, raw, path, "tune", TuneSpecError)
@@ -339,7 +342,7 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
         for k in c.settings:
             if k in names:
                 raise TuneSpecError(f"case {c.name!r} sets {k!r}, which is a searched gain")
-    if weights["speed_bar_miss"] == 0.0:
+    if weights["speed_bar_miss"] == 0.0 and weights[MISS_KEY] == 0.0:
         unused = [f"[objective] {k}" for k in BAR_KEYS if k in w] + [f"case {c.name!r} bar" for c in cases if c.bar]
         if unused:
             raise TuneSpecError(f"{', '.join(unused)}: a speed bar is set but [objective] speed_bar_miss "

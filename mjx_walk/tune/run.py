@@ -46,7 +46,7 @@ from mjx_walk.atomic import write_atomic, write_text_atomic
 from mjx_walk.provenance import git_revision, versions
 from mjx_walk.config import Config
 from mjx_walk.sweep.store import now
-from mjx_walk.tune.spec import FALLS_KEY, FORMAT, MISS_KEY, MANIFEST, OBJECTIVE_TERMS, STATE_FILE, Gain, TuneError, TuneSpec
+from mjx_walk.tune.spec import FALLS_KEY, FORMAT, MANIFEST, MISS_KEY, OBJECTIVE_TERMS, STATE_FILE, Gain, TuneError, TuneSpec
 
 J_FALL = 10.0  # objective floor of a candidate that loses a walker
 J_INVALID = 25.0  # objective of a candidate whose gains the config refuses

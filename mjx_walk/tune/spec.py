@@ -305,9 +305,7 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
             bar[k] = float(_num(f"objective.{k}", v, 1e-4, 1.0))
         elif k == FALLS_KEY:
             weights[k] = float(_num(f"objective.{k}", v, 0.0, 10.0))
-        elif k == MISS_KEY:
-            weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
-        else:
+        else:  # the survivors' weights and MISS_KEY, each in [0, 1]
             weights[k] = float(_num(f"objective.{k}", v, 0.0, 1.0))
     title, desc, base_path, settings = sweep.spec_header(raw, raw, path, "tune", TuneSpecError)
     craw = raw.get("case", [{}])
@@ -346,7 +344,7 @@ def parse_tune_spec(text: str, base_dir: str | os.PathLike | None = None,
         unused = [f"[objective] {k}" for k in BAR_KEYS if k in w] + [f"case {c.name!r} bar" for c in cases if c.bar]
         if unused:
             raise TuneSpecError(f"{', '.join(unused)}: a speed bar is set but [objective] speed_bar_miss "
-                                "is 0, so nothing reads it (give speed_bar_miss a weight)")
+                                "and bar_miss_as_fall are 0, so nothing reads it (give speed_bar_miss a weight)")
     spec = TuneSpec(name=title, description=desc, base=base, base_path=abs_base, gains=gains,
                     cases=cases, seed=seed, population=pop, generations=gens, sigma=sigma,
                     resample=resample, box_penalty=box_penalty, baseline=baseline, weights=weights,

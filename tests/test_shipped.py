@@ -214,3 +214,19 @@ def test_tuned_range_up_reach_is_tuned_range_up_cross_with_tuned_range_reachs_sw
     assert upc["controller"]["swing_reach"] == 0.0
     upr["controller"]["swing_reach"] = 0.0
     assert upc == upr
+
+
+def test_tuned_push_bar_differs_from_its_start_in_the_tuned_gains_only_each_within_its_range():
+    """configs/tuned_push_bar.toml (a tune's best) is tuned_range_up_cross, the base of
+    sweeps/tune_push_bar.toml, but for that spec's gains, each within the spec's [min, max]."""
+    from mjx_walk import configio, tune
+
+    spec = tune.load_tune_spec(ROOT / "sweeps/tune_push_bar.toml")
+    start, best = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                   for n in ("tuned_range_up_cross", "tuned_push_bar"))
+    for g in spec.gains:
+        section, key = g.name.split(".")
+        assert g.lo <= best[section][key] <= g.hi, g.name
+        assert best[section][key] != start[section][key], g.name
+        best[section][key] = start[section][key]
+    assert best == start

@@ -230,3 +230,18 @@ def test_tuned_push_bar_differs_from_its_start_in_the_tuned_gains_only_each_with
         assert best[section][key] != start[section][key], g.name
         best[section][key] = start[section][key]
     assert best == start
+
+
+def test_tuned_push_bar_clear_is_tuned_push_bar_with_a_higher_arch_and_more_lean_only():
+    """configs/tuned_push_bar_clear.toml is tuned_push_bar with swing_height raised (legs longer
+    than the model) and lean_per_speed raised (acts above lean_speed0 only); every other value equal."""
+    from mjx_walk import configio
+
+    pb, clear = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                 for n in ("tuned_push_bar", "tuned_push_bar_clear"))
+    assert clear["controller"]["swing_height"] > pb["controller"]["swing_height"]
+    assert clear["controller"]["lean_per_speed"] > pb["controller"]["lean_per_speed"] > 0.0
+    assert clear["controller"]["lean_speed0"] == pb["controller"]["lean_speed0"] == 1.0
+    for k in ("swing_height", "lean_per_speed"):
+        clear["controller"][k] = pb["controller"][k]
+    assert clear == pb

@@ -353,6 +353,26 @@ def test_step_capture_lands_where_the_integrated_pendulum_gets_over():
     assert float(y_floor) == pytest.approx(ankle_y + swing.STEP_FLOOR)  # the law's floor, not behind it
 
 
+def test_put_down_target_with_repush_back_is_a_backward_step_whose_push_points_forward():
+    """A foot put down before TAR says so: at the lateral landing point, 1 cm below the floor,
+    sagittally where the ankle is; with repush_back = d > 0 at least d behind the mass centre, so
+    eq. (6)'s P -> O direction from that foot leans forward by atan(d / h) (numpy geometry), while
+    an ankle already further back stays where it is, and d = 0 is the old law bit for bit."""
+    from mjx_walk.control import push
+    com = np.array([0.03, 1.2, 0.85])
+    for ankle_y, d in ((1.25, 0.15), (1.18, 0.1), (1.0, 0.1), (1.25, 0.0)):
+        t = np.asarray(swing.put_down_target(0.1, ankle_y, com[1], 0.0, 0.08, d))
+        want_y = min(ankle_y, com[1] - d) if d > 0 else ankle_y
+        np.testing.assert_allclose(t, [0.1, want_y, 0.07], atol=1e-7)
+        if d > 0:
+            sole = np.array([t[0], t[1], 0.0])
+            u = np.asarray(push.push_direction(jnp.asarray(sole), jnp.asarray(com)))
+            lean = np.arctan2(u[1], u[2])  # forward lean of P -> O, rad
+            assert lean >= np.arctan2(d, com[2]) - 1e-6
+    off = swing.put_down_target(0.1, 1.25, com[1], 0.0, 0.08)
+    assert np.array_equal(np.asarray(off), np.asarray(swing.put_down_target(0.1, 1.25, com[1], 0.0, 0.08, 0.0)))
+
+
 def test_uncross_width_holds_only_a_sole_across_the_stance_sole():
     """``start`` (``uncross_width``): with 0, a swing sole behind the stance sole and merely narrow
     (0 < d < width_min to its own side) keeps its target bitwise; one across it (d < 0) is held a

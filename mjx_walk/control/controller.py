@@ -128,8 +128,9 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     target = swing.uncross_behind(target, s.sole_pos[o], s.sole_pos[lead], k.side_sign,
                                   p.swing_width_min, back, p.uncross_behind > 0.5, x_land,
                                   p.uncross_width)
-    # stall_repush, lateral_catch: down at the lateral landing point, sagittally where the ankle is now
-    down = jnp.stack([x_land, s.joint_anchor[ap[o]][1], ground + idx.ankle_height - 0.01])
+    # stall_repush, lateral_catch: down now (a re-landing with repush_back: a backward step)
+    down = swing.put_down_target(x_land, s.joint_anchor[ap[o]][1], s.com[1], ground, idx.ankle_height,
+                                 jnp.where(k.reland, p.repush_back, 0.0))
     target = jnp.where(k.reland | k.catch, down, target)
     # After the push (DSP) the trailing leg lifts straight up first.
     lift = s.joint_anchor[ap[o]] + jnp.array([0.0, 0.0, p.swing_height])

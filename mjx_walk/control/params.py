@@ -63,6 +63,7 @@ class ControllerConfig:
     stall_speed: float = 0.08  # stall_repush: apex speed below which the single support has stalled, m/s
     repush_tar: float = 0.04  # stall_repush: the re-push runs until TAR over the stance heel reaches this, rad
     repush_eq3: float = 0.0  # stall_repush: > 0.5 makes the re-landing close a step for eq. (3) (the push force updated from the speed error since the last touchdown, as at a touchdown; not counted as a step), else the re-push keeps the last f(i)
+    repush_back: float = 0.0  # stall_repush: > 0 puts the swing foot down at least this far behind the mass centre (a backward step), so the re-push along P -> O (eq. 6) has a forward part, m (0: where the ankle is, the old law)
     lateral_catch: float = 0.0  # switch (not the paper's): > 0.5 lands the swing foot now, before TAR says so, when the lateral capture point runs past the stance sole toward the swing side by catch_offset
     catch_offset: float = 0.12  # lateral_catch: that distance, m
     swing_hurry_time: float = 0.0  # switch (not the paper's): > 0 once the lateral capture point runs past the stance sole toward the swing side by hurry_offset, the swing phase runs at least at (time since lift-off) / this, s, so the foot lands that soon (0: off, the swing on TAR alone)

@@ -97,6 +97,15 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     return x, y
 
 
+def put_down_target(x_land, ankle_y, com_y, ground_z, ankle_height, back=0.0):
+    """Swing ankle target of a foot put down before TAR says so (``stall_repush``, ``lateral_catch``;
+    ours), m: at the lateral landing point ``x_land``, 1 cm below the floor, sagittally where the
+    ankle is (``ankle_y``), or with ``back`` > 0 at least that far behind the mass centre ``com_y``
+    (a backward step, ``repush_back``), so the re-push along P -> O (eq. 6) has a forward part."""
+    y = jnp.where(back > 0.0, jnp.minimum(ankle_y, com_y - back), ankle_y)
+    return jnp.stack([x_land, y, ground_z + ankle_height - 0.01])
+
+
 def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance, xy_end=1.0, reach=0.0):
     """Swing ankle target along the TAR phase s: smooth in X/Y, a sine arch in Z, then down (m).
 

@@ -245,3 +245,23 @@ def test_tuned_push_bar_clear_is_tuned_push_bar_with_a_higher_arch_and_more_lean
     for k in ("swing_height", "lean_per_speed"):
         clear["controller"][k] = pb["controller"][k]
     assert clear == pb
+
+
+def test_tuned_push_bar_width_is_tuned_push_bar_clear_with_the_step_narrowed_above_1_m_s_only():
+    """configs/tuned_push_bar_width.toml is tuned_push_bar_clear with width_per_speed on from
+    width_speed0 = 1.0 m/s (the step width up_cross holds 1.2 m/s with at 1.2, the set's own at and
+    below 1.0); every other value equal."""
+    from mjx_walk import configio
+    from mjx_walk.control import swing
+    from mjx_walk.control.params import to_params
+
+    clear, width = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                    for n in ("tuned_push_bar_clear", "tuned_push_bar_width"))
+    up_cross = configio.to_dict(config.load(str(ROOT / "configs/tuned_range_up_cross.toml")))
+    p = to_params(config.load(str(ROOT / "configs/tuned_push_bar_width.toml")).controller)
+    assert float(swing.step_width_at(p, 1.0)) == float(p.step_width)
+    assert float(swing.step_width_at(p, 1.2)) == pytest.approx(up_cross["controller"]["step_width"], abs=3e-4)
+    assert clear["controller"]["width_per_speed"] == 0.0 < width["controller"]["width_per_speed"]
+    for k in ("width_per_speed", "width_speed0"):
+        width["controller"][k] = clear["controller"][k]
+    assert width == clear

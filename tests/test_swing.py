@@ -373,6 +373,33 @@ def test_put_down_target_with_repush_back_is_a_backward_step_whose_push_points_f
     assert np.array_equal(np.asarray(off), np.asarray(swing.put_down_target(0.1, 1.25, com[1], 0.0, 0.08, 0.0)))
 
 
+def test_step_width_narrows_with_target_speed_only_above_width_speed0():
+    """width_per_speed = k: the lateral landing point sits as a plain step_width of
+    max(w - k max(v - v0, 0), 0) would put it (numpy on random inputs), for either swing side;
+    at or below width_speed0, and with k = 0, it is the unscheduled law bit for bit."""
+    base = to_params(ControllerConfig(step_width=0.041, width_speed0=1.0,
+                                      step_width_min=-1.0, step_width_max=1.0))  # no clip
+    r = np.random.default_rng(11)
+    for _ in range(20):
+        com = jnp.asarray(r.uniform([-0.1, 0.0, 0.8], [0.1, 2.0, 0.95]), jnp.float32)
+        vel = jnp.asarray(r.uniform([-0.3, 0.3, -0.1], [0.3, 1.3, 0.1]), jnp.float32)
+        v_t, k, side = float(r.uniform(0.3, 3.0)), float(r.uniform(0.01, 0.06)), float(r.choice([-1.0, 1.0]))
+        on = dataclasses.replace(base, width_per_speed=jnp.float32(k))
+        want_w = max(0.041 - k * max(v_t - 1.0, 0.0), 0.0)
+        plain = dataclasses.replace(base, step_width=jnp.float32(want_w))
+        x_on, _ = swing.landing_point(com, vel, 0.3, v_t, v_t, side, 0.0, on, 0.05, 0.5)
+        x_ref, _ = swing.landing_point(com, vel, 0.3, v_t, v_t, side, 0.0, plain, 0.05, 0.5)
+        assert float(x_on) == pytest.approx(float(x_ref), abs=1e-6)
+        x_off, _ = swing.landing_point(com, vel, 0.3, v_t, v_t, side, 0.0, base, 0.05, 0.5)
+        if v_t <= 1.0:
+            assert float(x_on) == float(x_off)
+        else:
+            assert side * (float(x_off) - float(x_on)) == pytest.approx(0.041 - want_w, abs=1e-6)
+    slow = dataclasses.replace(base, width_per_speed=jnp.float32(0.035))
+    assert float(swing.step_width_at(slow, 0.69)) == float(base.step_width)
+    assert float(swing.step_width_at(slow, 1.2)) == pytest.approx(0.041 - 0.007, abs=1e-7)
+
+
 def test_uncross_width_holds_only_a_sole_across_the_stance_sole():
     """``start`` (``uncross_width``): with 0, a swing sole behind the stance sole and merely narrow
     (0 < d < width_min to its own side) keeps its target bitwise; one across it (d < 0) is held a

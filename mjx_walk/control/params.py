@@ -79,6 +79,8 @@ class ControllerConfig:
     k_yaw_swing: float = 0.0  # swing hip yaw target per rad of pelvis yaw (world), keeps the foot pointing ahead
     # Lateral balance (ours): landing at the capture point plus a step width.
     step_width: float = 0.03  # lateral landing offset from the capture point, m
+    width_per_speed: float = 0.0  # switch (not the paper's): > 0 narrows step_width by this much per m/s of target speed above width_speed0 (never below 0), m s/m (0: off)
+    width_speed0: float = 1.0  # m/s: the target speed above which width_per_speed narrows the step
     k_capture: float = 1.0  # multiple of the LIP capture-point offset v*sqrt(h/g)
     k_roll_place: float = 0.3  # landing shift per rad of pelvis roll, m/rad
     step_width_min: float = 0.0  # lateral distance swing-to-stance sole kept within [min, max], m

@@ -69,6 +69,15 @@ def hurried_progress(s_tar, t_swing, hurry, hurry_time):
     return jnp.where(hurry & (hurry_time > 0.0), jnp.maximum(s_tar, s_clock), s_tar)
 
 
+def step_width_at(p, v_target):
+    """Lateral landing offset from the capture point at this target speed, m (ours): ``step_width``,
+    narrowed with ``width_per_speed`` > 0 by that much per m/s of target above ``width_speed0``
+    (never below 0); off (0), ``step_width`` itself, bit for bit."""
+    cut = jnp.clip(p.width_per_speed * jnp.maximum(v_target - p.width_speed0, 0.0),
+                   0.0, jnp.maximum(p.step_width, 0.0))
+    return jnp.where(p.width_per_speed > 0.0, p.step_width - cut, p.step_width)
+
+
 def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None, stance_ankle_y=None):
     """Sagittal and lateral landing target of the swing ankle (world X, Y), m.
 
@@ -78,9 +87,10 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     ``step_capture`` = k > 0 at most k v sqrt(h/g) ahead of the mass centre (the LIP capture point
     for k = 1: for k < 1 the pendulum gets over the new foot), not nearer the stance ankle than
     the law's floor.
-    X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width to the swing
-    side, plus a shift along the pelvis roll read by the orientation sensor; the lateral distance
-    to the stance sole is clipped to [step_width_min, step_width_max].
+    X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width
+    (``step_width_at``) to the swing side, plus a shift along the pelvis roll read by the
+    orientation sensor; the lateral distance to the stance sole is clipped to
+    [step_width_min, step_width_max].
     """
     h = jnp.maximum(com[2], 0.3)
     y_com = com[1] + 0.5 * length
@@ -89,7 +99,7 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     if stance_ankle_y is not None:  # step_capture: short enough for the pendulum to get over it
         y_cap = jnp.maximum(com[1] + p.step_capture * com_vel[1] * jnp.sqrt(h / G), stance_ankle_y + STEP_FLOOR)
         y = jnp.where(p.step_capture > 0.0, jnp.minimum(y, y_cap), y)
-    x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * p.step_width
+    x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * step_width_at(p, v_target)
          - p.k_roll_place * roll)
     if stance_x is not None:  # keep the feet apart (no crossing) and the stance within reach
         w = jnp.clip(side_sign * (x - stance_x), p.step_width_min, p.step_width_max)

@@ -1,12 +1,13 @@
 """Main effects of a factorial sweep: for each axis, the walkers within the speed bar, the walkers
 up and the mean RMS step error at each of its values, pooled over every other axis.
 
-    python scripts/factorial.py DIR [--worst 0.05] [--rms 0.015] [--top 8]
+    python scripts/factorial.py DIR [--worst 0.05] [--rms 0.015] [--top 8] [--rank bar|up] [--over AXIS ...]
 
 Every walker is counted: "up" neither fell nor diverged; "bar" is up with the worst step
 (speed_err_max) <= --worst and the RMS step error (speed_err_rms) <= --rms in the steady window
 (issue #13's bar: 5 % and 1.5 %). The mean RMS is over the walkers up. --top prints the grid
-points with the most walkers within the bar.
+points with the most walkers within the bar (--rank up: the most walkers up), pooled over the
+axes named by --over (e.g. the push instant of a push sweep).
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ def main() -> None:
     ap.add_argument("--worst", type=float, default=0.05)
     ap.add_argument("--rms", type=float, default=0.015)
     ap.add_argument("--top", type=int, default=8)
+    ap.add_argument("--rank", choices=("bar", "up"), default="bar")
+    ap.add_argument("--over", nargs="*", default=[], metavar="AXIS", help="axes pooled in the --top points")
     a = ap.parse_args()
     eff, names, cols, up, bar = main_effects(a.dir, a.worst, a.rms)
     print(f"{a.dir}: {len(up)} walkers, {int(up.sum())} up, {int(bar.sum())} within the bar "
@@ -68,9 +71,15 @@ def main() -> None:
         for x, n, u, b, r in eff[name]:
             print(f"| {name} | {x:.6g} | {n} | {u} | {b} ({100 * b / n:.0f} %) | {100 * r:.2f} % |")
     if a.top > 0:
-        pts = sorted(((int(bar[np.asarray(idx)].sum()), len(idx), key) for key, idx in groups(cols, names)),
+        unknown = [o for o in a.over if o not in names]
+        if unknown:
+            raise SystemExit(f"--over {unknown[0]}: not an axis of {a.dir} ({', '.join(names)})")
+        keep = [n for n in names if n not in a.over]
+        flag = up if a.rank == "up" else bar
+        pts = sorted(((int(flag[np.asarray(idx)].sum()), len(idx), key) for key, idx in groups(cols, keep)),
                      key=lambda t: -t[0])
-        print(f"\ngrid points with the most walkers within the bar ({', '.join(names)}):")
+        what = "up" if a.rank == "up" else "within the bar"
+        print(f"\ngrid points with the most walkers {what} ({', '.join(keep)}):")
         for b, n, key in pts[:a.top]:
             print(f"  {b}/{n}  " + ", ".join(f"{x:.6g}" for x in key))
 

@@ -53,3 +53,18 @@ def test_cli_prints_the_table_and_the_best_points():
     assert out.returncode == 0, out.stderr
     assert "| controller.step_width | 0.0343068 |" in out.stdout
     assert out.stdout.count("/4  ") == 3
+
+
+def test_top_points_rank_by_walkers_up_pooled_over_a_named_axis_and_refuse_an_unknown_one():
+    """--rank up --over AXIS: the grid points without AXIS, each with its walkers up counted over
+    AXIS's values (2 x 2^6 = 128 points of 4 walkers become 64 of 8); an unknown axis is refused."""
+    script = str(ROOT / "scripts" / "factorial.py")
+    out = subprocess.run([sys.executable, script, str(ROWS), "--top", "64", "--rank", "up",
+                          "--over", "controller.swing_min_sweep"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("  ") and "/" in ln]
+    assert len(lines) == 64 and all(ln.split()[0] == "8/8" for ln in lines)  # all 512 walkers up
+    assert "controller.swing_min_sweep" not in out.stdout.split("most walkers up")[1].splitlines()[0]
+    bad = subprocess.run([sys.executable, script, str(ROWS), "--over", "controller.k9"],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and "controller.k9" in bad.stderr

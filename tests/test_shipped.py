@@ -265,3 +265,16 @@ def test_tuned_push_bar_width_is_tuned_push_bar_clear_with_the_step_narrowed_abo
     for k in ("width_per_speed", "width_speed0"):
         width["controller"][k] = clear["controller"][k]
     assert width == clear
+
+
+def test_tuned_push_bar_lean_is_tuned_push_bar_width_with_more_lean_above_1_m_s_only():
+    """configs/tuned_push_bar_lean.toml is tuned_push_bar_width with lean_per_speed raised (it acts
+    above lean_speed0 = 1.0 m/s only, as the width schedule does); every other value equal."""
+    from mjx_walk import configio
+
+    width, lean = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                   for n in ("tuned_push_bar_width", "tuned_push_bar_lean"))
+    assert lean["controller"]["lean_per_speed"] > width["controller"]["lean_per_speed"] > 0.0
+    assert lean["controller"]["lean_speed0"] == lean["controller"]["width_speed0"] == 1.0
+    lean["controller"]["lean_per_speed"] = width["controller"]["lean_per_speed"]
+    assert lean == width

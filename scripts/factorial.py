@@ -5,7 +5,7 @@ up and the mean RMS step error at each of its values, pooled over every other ax
 
 Every walker is counted: "up" neither fell nor diverged; "bar" is up with the worst step
 (speed_err_max) <= --worst and the RMS step error (speed_err_rms) <= --rms in the steady window
-(issue #13's bar: 5 % and 1.5 %). The mean RMS is over the walkers up. --top prints the grid
+(issue #13's bar, the tune's default: 5 % and 1.5 %). The mean RMS is over the walkers up. --top prints the grid
 points with the most walkers within the bar (--rank up: the most walkers up), pooled over the
 axes named by --over (e.g. the push instant of a push sweep).
 """
@@ -20,13 +20,16 @@ import numpy as np
 
 from mjx_walk.report import groups
 from mjx_walk.sweep.store import read_rows
+from mjx_walk.tune.spec import BAR_DEFAULT
+
+RMS, WORST = BAR_DEFAULT  # issue #13's speed bar, as the tune scores it
 
 
 def _floats(cols, name):
     return np.array([np.nan if v is None else v for v in cols[name]], float)
 
 
-def walker_flags(cols, worst=0.05, rms=0.015):
+def walker_flags(cols, worst=WORST, rms=RMS):
     """(up, bar, rms) per walker: up = neither fell nor diverged; bar = up and within both limits."""
     up = ~np.array(cols["fell"], bool) & ~np.array(cols["diverged"], bool)
     e_max, e_rms = _floats(cols, "speed_err_max"), _floats(cols, "speed_err_rms")
@@ -35,10 +38,9 @@ def walker_flags(cols, worst=0.05, rms=0.015):
     return up, bar, e_rms
 
 
-def main_effects(d: str, worst=0.05, rms=0.015):
+def main_effects(d: str, worst=WORST, rms=RMS):
     """{axis: [(value, walkers, up, within the bar, mean RMS of those up), ...]} of one sweep dir."""
-    axes = json.load(open(os.path.join(d, "manifest.json")))["axes"]
-    names = [a["name"] if isinstance(a, dict) else a for a in axes]
+    names = json.load(open(os.path.join(d, "manifest.json")))["axes"]  # swept names (store.check_manifest)
     cols = read_rows(d).to_pydict()
     up, bar, e_rms = walker_flags(cols, worst, rms)
     out = {}
@@ -56,8 +58,8 @@ def main_effects(d: str, worst=0.05, rms=0.015):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dir")
-    ap.add_argument("--worst", type=float, default=0.05)
-    ap.add_argument("--rms", type=float, default=0.015)
+    ap.add_argument("--worst", type=float, default=WORST)
+    ap.add_argument("--rms", type=float, default=RMS)
     ap.add_argument("--top", type=int, default=8)
     ap.add_argument("--rank", choices=("bar", "up"), default="bar")
     ap.add_argument("--over", nargs="*", default=[], metavar="AXIS", help="axes pooled in the --top points")

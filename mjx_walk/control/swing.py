@@ -72,10 +72,9 @@ def hurried_progress(s_tar, t_swing, hurry, hurry_time):
 def step_width_at(p, v_target):
     """Lateral landing offset from the capture point at this target speed, m (ours): ``step_width``,
     narrowed with ``width_per_speed`` > 0 by that much per m/s of target above ``width_speed0``
-    (never below 0); off (0), ``step_width`` itself, bit for bit."""
-    cut = jnp.clip(p.width_per_speed * jnp.maximum(v_target - p.width_speed0, 0.0),
-                   0.0, jnp.maximum(p.step_width, 0.0))
-    return jnp.where(p.width_per_speed > 0.0, p.step_width - cut, p.step_width)
+    (never below 0); off (0), ``step_width`` itself, bit for bit (the cut is then exactly 0)."""
+    cut = jnp.clip(p.width_per_speed * jnp.maximum(v_target - p.width_speed0, 0.0), 0.0, p.step_width)
+    return p.step_width - cut
 
 
 def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None, stance_ankle_y=None):

@@ -111,3 +111,42 @@ def test_docs_gain_table_equals_code():
 
     doc = (pathlib.Path(__file__).parent.parent / "docs" / "controller.md").read_text()
     assert markdown_table() in doc
+
+
+def test_lateral_cut_direction_against_a_numpy_projection():
+    """push_lateral_cut (ours): cut 0 leaves eq. (6)'s direction bitwise; cut c scales its world-X
+    part by 1 - c and renormalises (numpy on random directions); cut 1 lies in the sagittal Y-Z
+    plane with the same forward-to-up ratio, and the force along it has no lateral part."""
+    rng = np.random.default_rng(7)
+    d = rng.normal(size=(64, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d32 = np.asarray(d, np.float32)
+    assert np.array_equal(np.asarray(push.lateral_cut_direction(d32, 0.0)), d32)
+    for c in (0.25, 0.5, 1.0):
+        ref = d * np.array([1.0 - c, 1.0, 1.0])
+        ref /= np.linalg.norm(ref, axis=1, keepdims=True)
+        got = np.asarray(push.lateral_cut_direction(d32, c))
+        np.testing.assert_allclose(got, ref, atol=2e-6)
+        np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=2e-6)
+    sag = np.asarray(push.lateral_cut_direction(d32, 1.0))
+    assert np.all(sag[:, 0] == 0.0)
+    np.testing.assert_allclose(sag[:, 1] * d[:, 2], sag[:, 2] * d[:, 1], atol=2e-6)
+
+
+def test_forward_tilt_direction_is_a_rotation_about_world_x():
+    """push_tilt (ours): eq. (6)'s direction turned forward by theta is numpy's rotation matrix
+    R_x(-theta) applied to it (random directions); straight up becomes (0, sin theta, cos theta),
+    lengths are kept, and theta = 0 leaves the direction bitwise."""
+    rng = np.random.default_rng(11)
+    d = rng.normal(size=(64, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d32 = np.asarray(d, np.float32)
+    assert np.array_equal(np.asarray(push.forward_tilt_direction(d32, 0.0)), d32)
+    for th in (0.05, 0.2, 0.5):
+        a = -th
+        rx = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(a), -np.sin(a)], [0.0, np.sin(a), np.cos(a)]])
+        got = np.asarray(push.forward_tilt_direction(d32, th))
+        np.testing.assert_allclose(got, d @ rx.T, atol=2e-6)
+        np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=2e-6)
+        up = np.asarray(push.forward_tilt_direction(np.array([0.0, 0.0, 1.0], np.float32), th))
+        np.testing.assert_allclose(up, [0.0, np.sin(th), np.cos(th)], atol=2e-7)

@@ -348,7 +348,8 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
     tar_lead = swing.tar(s.torso_com, s.heel_pos[lead])
     f_lead = s.heel_force[lead] + s.toe_force[lead]
     lead_ok = (p.push_lead_force <= 0.0) | (f_lead > p.push_lead_force)  # push gate (not the paper's)
-    direction = push.push_direction(s.cop[other], s.torso_com)
+    direction = push.forward_tilt_direction(push.lateral_cut_direction(
+        push.push_direction(s.cop[other], s.torso_com), p.push_lateral_cut), p.push_tilt)
     k = Tick(
         lead=lead, other=other, phase=st.phase,
         trailing=(st.phase == LIP) | pushing | standing, pushing=pushing, standing=standing,

@@ -47,6 +47,25 @@ def push_direction(cop, torso_com):
     return po / jnp.maximum(jnp.linalg.norm(po, axis=-1, keepdims=True), 1e-6)
 
 
+def lateral_cut_direction(direction, cut):
+    """Push direction with the share ``cut`` in [0, 1] of its lateral (world X) part removed and
+    renormalised (ours, ``push_lateral_cut``; 1: in the sagittal Y-Z plane); 0: eq. (6)'s unchanged."""
+    c = jnp.clip(cut, 0.0, 1.0)
+    d = direction * jnp.array([1.0, 1.0, 1.0]).at[0].add(-c)
+    d = d / jnp.maximum(jnp.linalg.norm(d, axis=-1, keepdims=True), 1e-6)
+    return jnp.where(c > 0.0, d, direction)
+
+
+def forward_tilt_direction(direction, tilt):
+    """Push direction turned forward by ``tilt`` (rad) about the world X axis, from up toward the
+    walking direction +Y (ours, ``push_tilt``); a unit vector stays one; 0: unchanged (bitwise)."""
+    c, s = jnp.cos(tilt), jnp.sin(tilt)
+    dy = c * direction[..., 1] + s * direction[..., 2]
+    dz = c * direction[..., 2] - s * direction[..., 1]
+    d = jnp.stack([direction[..., 0], dy, dz], axis=-1)
+    return jnp.where(tilt > 0.0, d, direction)
+
+
 def push_jacobian(point, axes, anchors, signs):
     """Columns z_i x (P - anchor_i) of eq. (7) (3 x n); ``signs`` flips joints whose child is the base side."""
     cols = jnp.cross(axes, point[None, :] - anchors) * signs[:, None]

@@ -150,3 +150,29 @@ def test_forward_tilt_direction_is_a_rotation_about_world_x():
         np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=2e-6)
         up = np.asarray(push.forward_tilt_direction(np.array([0.0, 0.0, 1.0], np.float32), th))
         np.testing.assert_allclose(up, [0.0, np.sin(th), np.cos(th)], atol=2e-7)
+
+
+def test_stall_push_floor_loads_the_trailing_leg_up_to_eq5_and_no_further():
+    """push_stall_floor (ours): on random leg angles, speeds and pushes, a stalled step's push with
+    share 1 leaves the leading leg exactly unloaded by eq. (4) when f(i) was under the cap, share s
+    leaves it (1 - s) of the load f = 0 would; a push already above s x cap, or a step that will get
+    over the heel (apex speed >= the threshold), keeps f(i) bitwise; share 0 is off."""
+    rng = np.random.default_rng(5)
+    m, l = 30.0, 0.75
+    for _ in range(50):
+        phi, v = rng.uniform(0.05, 0.6), rng.uniform(0.0, 1.2)
+        cap = float(push.push_force_cap(phi, v, m, l))
+        f = rng.uniform(0.0, 0.9) * cap
+        for share in (0.5, 0.8, 1.0):
+            raised = float(push.stall_push_floor(np.float32(f), np.float32(cap), 0.05, share, 0.1))
+            want = max(f, share * cap)
+            assert raised == pytest.approx(want, rel=1e-5)
+            f_s = float(push.leading_leg_force(raised, phi, v, m, l))
+            f_s0 = float(push.leading_leg_force(0.0, phi, v, m, l))
+            if share * cap > f:
+                assert f_s == pytest.approx((1.0 - share) * f_s0, rel=1e-4, abs=1e-3)
+        f32 = np.float32(f)
+        assert push.stall_push_floor(f32, np.float32(cap), 0.1, 1.0, 0.1) == f32  # gets over: unchanged
+        assert push.stall_push_floor(f32, np.float32(cap), 0.0, 0.0, 0.1) == f32  # off
+        big = np.float32(cap * 1.5)
+        assert push.stall_push_floor(big, np.float32(cap), 0.0, 1.0, 0.1) == big  # never lowered

@@ -298,6 +298,19 @@ def push_force(p, st: ControllerState):
     return jnp.where((st.step == 0) & (p.f_start > 0.0), p.f_start, st.f_push)
 
 
+def stalled_push_force(p, st: ControllerState, s: Sensors, lead, idx: RobotIndex):
+    """This tick's push magnitude, N: ``push_force``, or with ``push_stall_floor`` raised toward the
+    eq. (5) cap (leg angle and speed now) while the pendulum will not carry the mass centre over
+    the leading heel (``swing.apex_speed`` under ``push_stall_speed``; ours), after the manual start."""
+    f = push_force(p, st)
+    phi = push.leg_angle(0.5 * (s.hip_pos[0] + s.hip_pos[1]), s.sole_pos[0], s.sole_pos[1])
+    cap = push.push_force_cap(phi, jnp.linalg.norm(s.torso_com_vel[1:]), idx.total_mass, idx.leg_length)
+    v_apex = swing.apex_speed(s.torso_com_vel[1], s.torso_com[1] - s.heel_pos[lead][1],
+                              s.torso_com[2] - s.heel_pos[lead][2])
+    share = jnp.where(st.step > 0, p.push_stall_floor, 0.0)  # not the manual start's push (step 0)
+    return push.stall_push_floor(f, cap, v_apex, share, p.push_stall_speed)
+
+
 def swing_phase(p, st: ControllerState, tar_lead, tar_land, t):
     """The swing phase s in [0, 1]: TAR's (``swing_progress``), or a hurried swing's (``hurried_progress``)."""
     s_tar = swing.swing_progress(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep)
@@ -357,7 +370,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         s_swing=jnp.where(in_double, 0.0, swing_phase(p, st, tar_lead, tar_land, t)),
         reach=jnp.where(in_double, 0.0, swing.reach_depth(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep,
                                                           p.swing_reach)),
-        f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, push_force(p, st), 0.0), direction=direction,
+        f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, stalled_push_force(p, st, s, lead, idx), 0.0), direction=direction,
         side_sign=jnp.where(other == 0, -1.0, 1.0),
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
         r_tor_d=euler_zmyx_matrix(0.0, 0.0, -posture.torso_lean(v_target, p.torso_pitch, p.lean_per_speed,

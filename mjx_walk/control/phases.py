@@ -103,7 +103,10 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
                           p.start_push_tar)
     tar_end = jnp.where(st.step == 0, tar_start, st.tar_push0 + p.push_sweep)
     tar_end = jnp.where(st.reland, jnp.maximum(tar_end, p.repush_tar), tar_end)  # a re-push: over the heel
-    end_tar = tar_lead >= tar_end
+    # push_stall_floor (not the paper's): while the pendulum will not carry the mass centre over the
+    # leading heel, TAR's end waits (the raised push goes on; lift-off and the timer still end it).
+    held = (p.push_stall_floor > 0.0) & (st.step > 0) & (v_apex < p.push_stall_speed)
+    end_tar = (tar_lead >= tar_end) & ~held
     end_lift = (f_other < p.f_liftoff) & (t_in > p.push_min_time)
     end_timer = t_in > p.push_max_time
     push_stop = pushing_now & (end_tar | end_lift | end_timer)

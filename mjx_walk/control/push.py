@@ -41,6 +41,14 @@ def push_force_at_touchdown(f_prev, e_last, e_before, k1, k2, f_min, phi, v, mas
     return jnp.maximum(jnp.minimum(f, cap), f_min), f > cap
 
 
+def stall_push_floor(f, cap, v_apex, share, v_stall):
+    """Push magnitude raised to ``share`` of the eq. (5) cap ``cap`` while the apex speed over the
+    leading heel ``v_apex`` (m/s) is under ``v_stall`` (ours, ``push_stall_floor``), N; the cap
+    keeps the leading leg loaded (eq. 4), so the raised push never exceeds it; share 0: f unchanged."""
+    raised = jnp.maximum(f, share * jnp.maximum(cap, 0.0))
+    return jnp.where((share > 0.0) & (v_apex < v_stall), raised, f)
+
+
 def push_direction(cop, torso_com):
     """Unit vector from the trailing foot's COP P to the torso's mass centre O, eq. (6)."""
     po = torso_com - cop

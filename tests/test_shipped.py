@@ -278,3 +278,18 @@ def test_tuned_push_bar_lean_is_tuned_push_bar_width_with_more_lean_above_1_m_s_
     assert lean["controller"]["lean_speed0"] == lean["controller"]["width_speed0"] == 1.0
     lean["controller"]["lean_per_speed"] = width["controller"]["lean_per_speed"]
     assert lean == width
+
+
+def test_tuned_push_bar_floor_is_tuned_push_bar_lean_with_the_stalled_push_raised_only():
+    """configs/tuned_push_bar_floor.toml is tuned_push_bar_lean with push_stall_floor on (0.8 of the
+    eq. (5) cap below an apex speed of 0.1 m/s over the leading heel); every other value equal, and
+    the switch stays off in paper.toml."""
+    from mjx_walk import configio
+
+    lean, floor, paper = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                          for n in ("tuned_push_bar_lean", "tuned_push_bar_floor", "paper"))
+    assert lean["controller"]["push_stall_floor"] == paper["controller"]["push_stall_floor"] == 0.0
+    assert floor["controller"]["push_stall_floor"] == 0.8 and floor["controller"]["push_stall_speed"] == 0.1
+    for k in ("push_stall_floor", "push_stall_speed"):
+        floor["controller"][k] = lean["controller"][k]
+    assert floor == lean

@@ -29,7 +29,7 @@ class ControllerConfig:
     push_lead_force: float = 0.0  # switch (not the paper's): push only while the leading foot carries more than this, N (0: off)
     push_lateral_cut: float = 0.0  # switch (not the paper's): share in [0, 1] of the lateral (world X) part of eq. (6)'s P -> O direction taken out of the push, renormalised (1: a sagittal push), so a large push after a slow step does not shove the mass centre past the leading foot (0: off, eq. (6))
     push_tilt: float = 0.0  # switch (not the paper's): tilts eq. (6)'s P -> O direction forward (toward world +Y, the walking direction) in its vertical plane by this angle, rad, so a push from a trailing foot close behind the mass centre still has a forward part (0: off, eq. (6))
-    push_stall_floor: float = 0.0  # switch (not the paper's): > 0 raises the push to at least this share of the eq. (5) cap (at the leg angle and speed now) while the pendulum's apex speed over the leading heel is under push_stall_speed (the mass centre will not get over it), share in [0, 1] (0: off, eq. (3)'s f(i))
+    push_stall_floor: float = 0.0  # switch (not the paper's): > 0 raises the push to at least this share of the eq. (5) cap (at the leg angle and speed now) while the pendulum's apex speed over the leading heel is under push_stall_speed (the mass centre will not get over it), and TAR's push end waits meanwhile (never on the manual start's push), share in [0, 1] (0: off, eq. (3)'s f(i) and TAR's end)
     push_stall_speed: float = 0.1  # push_stall_floor: apex speed over the leading heel under which the push is raised, m/s
     # Torso orientation, eq. (14)-(18).
     kp_torso: float = 400.0  # N m/rad

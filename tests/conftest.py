@@ -64,6 +64,24 @@ def load_script():
     return load
 
 
+@pytest.fixture(scope="session")
+def parquet_cols():
+    """``parquet_cols(dir)``: a sweep dir's rows as {column: list}, read straight from its
+    chunks/*.parquet with pyarrow (an independent reader for checking scripts against the rows)."""
+    import glob
+
+    import pyarrow.parquet as pq
+
+    def read(d):
+        cols = {}
+        for f in sorted(glob.glob(str(d / "chunks" / "*.parquet"))):
+            for k, v in pq.read_table(f).to_pydict().items():
+                cols.setdefault(k, []).extend(v)
+        return cols
+
+    return read
+
+
 def legs_apart_state(seed: int, pelvis_quat=None):
     """A MuJoCo state of the default robot with the left leg ahead (leading, hip +0.25 rad) and the
     right behind (-0.25 rad), joints jittered by N(0, 0.02) rad, optionally a tilted pelvis:

@@ -1,31 +1,21 @@
 """scripts/factorial.py: its main effects against the committed rows of the GPU factorial, counted
 straight from the parquet chunks with pyarrow."""
 
-import glob
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = ROOT / "docs" / "results" / "top_factorial_gpu_20261225" / "top_factorial_pushbar_clear"
 
 
-def _cols(d):
-    cols = {}
-    for f in sorted(glob.glob(str(d / "chunks" / "*.parquet"))):
-        for k, v in pq.read_table(f).to_pydict().items():
-            cols.setdefault(k, []).extend(v)
-    return cols
-
-
-def test_main_effects_count_every_walker_as_the_rows_do(load_script):
+def test_main_effects_count_every_walker_as_the_rows_do(load_script, parquet_cols):
     """Each level's walkers, up, within the bar (worst step <= 5 %, RMS <= 1.5 %) and mean RMS
     equal a direct count over the chunks; every level of a two-level factorial holds half."""
-    cols = _cols(ROWS)
+    cols = parquet_cols(ROWS)
     n = len(cols["fell"])
     up = ~np.array(cols["fell"], bool) & ~np.array(cols["diverged"], bool)
     e_max = np.array([np.nan if v is None else v for v in cols["speed_err_max"]], float)

@@ -113,14 +113,18 @@ def test_docs_gain_table_equals_code():
     assert markdown_table() in doc
 
 
+def _unit_directions(seed, n=64):
+    """n random unit vectors (float64) and the same in float32, as the controller holds them."""
+    d = np.random.default_rng(seed).normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return d, np.asarray(d, np.float32)
+
+
 def test_lateral_cut_direction_against_a_numpy_projection():
     """push_lateral_cut (ours): cut 0 leaves eq. (6)'s direction bitwise; cut c scales its world-X
     part by 1 - c and renormalises (numpy on random directions); cut 1 lies in the sagittal Y-Z
     plane with the same forward-to-up ratio, and the force along it has no lateral part."""
-    rng = np.random.default_rng(7)
-    d = rng.normal(size=(64, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    d32 = np.asarray(d, np.float32)
+    d, d32 = _unit_directions(7)
     assert np.array_equal(np.asarray(push.lateral_cut_direction(d32, 0.0)), d32)
     for c in (0.25, 0.5, 1.0):
         ref = d * np.array([1.0 - c, 1.0, 1.0])
@@ -137,10 +141,7 @@ def test_forward_tilt_direction_is_a_rotation_about_world_x():
     """push_tilt (ours): eq. (6)'s direction turned forward by theta is numpy's rotation matrix
     R_x(-theta) applied to it (random directions); straight up becomes (0, sin theta, cos theta),
     lengths are kept, and theta = 0 leaves the direction bitwise."""
-    rng = np.random.default_rng(11)
-    d = rng.normal(size=(64, 3))
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    d32 = np.asarray(d, np.float32)
+    d, d32 = _unit_directions(11)
     assert np.array_equal(np.asarray(push.forward_tilt_direction(d32, 0.0)), d32)
     for th in (0.05, 0.2, 0.5):
         a = -th

@@ -1,31 +1,21 @@
 """scripts/push_curves.py: its survival curves against the committed rows read straight with pyarrow."""
 
-import glob
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = ROOT / "docs" / "results" / "pushbar_floor_gpu_20261225"
 
 
-def _cols(d):
-    cols = {}
-    for f in sorted(glob.glob(str(d / "chunks" / "*.parquet"))):
-        for k, v in pq.read_table(f).to_pydict().items():
-            cols.setdefault(k, []).extend(v)
-    return cols
-
-
-def test_curves_count_every_walker_as_the_rows_do(load_script):
+def test_curves_count_every_walker_as_the_rows_do(load_script, parquet_cols):
     """Share up per direction and impulse (magnitude x 0.1 s) equals a direct count over the parquet
     chunks of the GPU push-phase map, all 1408 walkers; the 12 N·s backward point is 10 of 32 up."""
     d = ROWS / "push_phase_pushbar_floor"
-    cols = _cols(d)
+    cols = parquet_cols(d)
     mag = np.array(cols["scenario.push.magnitude"], float)
     ang = np.array(cols["scenario.push.angle"], float)
     up = ~np.array(cols["fell"], bool) & ~np.array(cols["diverged"], bool)

@@ -1,25 +1,20 @@
 """scripts/compare_sweeps.py: its curves against the committed rows read straight with pyarrow."""
 
-import glob
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ROWS = ROOT / "docs" / "results" / "robust_gpu_20261223"
 
 
-def test_curve_counts_every_walker_as_the_rows_do(load_script):
+def test_curve_counts_every_walker_as_the_rows_do(load_script, parquet_cols):
     """Share up and worst-step median per slope value equal a direct count over the parquet chunks."""
     d = ROWS / "robust_slope_tuned"
-    cols = {}
-    for f in sorted(glob.glob(str(d / "chunks" / "*.parquet"))):
-        for k, v in pq.read_table(f).to_pydict().items():
-            cols.setdefault(k, []).extend(v)
+    cols = parquet_cols(d)
     x = np.array(cols["scenario.variation.slope"], float)
     up = ~np.array(cols["fell"], bool) & ~np.array(cols["diverged"], bool)
     name, xs, share, worst, n = load_script("compare_sweeps").one_axis_curve(str(d))

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 
 from mjx_walk.control import posture, push, swing
 from mjx_walk.control.frames import euler_zmyx_angles, euler_zmyx_matrix
-from mjx_walk.control.phases import update_phase
+from mjx_walk.control.phases import eq5_inputs, update_phase
 from mjx_walk.control.state import DSP, LIP, SSP_HEEL, SSP_TOE, STAND, ControllerState
 from mjx_walk.sensors import RobotIndex, Sensors
 from mjx_walk.tree import pytree
@@ -303,8 +303,7 @@ def stalled_push_force(p, st: ControllerState, s: Sensors, lead, idx: RobotIndex
     eq. (5) cap (leg angle and speed now) while the pendulum will not carry the mass centre over
     the leading heel (``swing.apex_speed`` under ``push_stall_speed``; ours), after the manual start."""
     f = push_force(p, st)
-    phi = push.leg_angle(0.5 * (s.hip_pos[0] + s.hip_pos[1]), s.sole_pos[0], s.sole_pos[1])
-    cap = push.push_force_cap(phi, jnp.linalg.norm(s.torso_com_vel[1:]), idx.total_mass, idx.leg_length)
+    cap = push.push_force_cap(*eq5_inputs(s), idx.total_mass, idx.leg_length)
     v_apex = swing.apex_speed(s.torso_com_vel[1], s.torso_com[1] - s.heel_pos[lead][1],
                               s.torso_com[2] - s.heel_pos[lead][2])
     share = jnp.where(st.step > 0, p.push_stall_floor, 0.0)  # not the manual start's push (step 0)

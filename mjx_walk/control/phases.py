@@ -31,6 +31,13 @@ def lateral_capture_offset(s, lead):
     return side * (cp_x - s.sole_pos[lead][0])
 
 
+def eq5_inputs(s):
+    """What eq. (5)'s cap reads now: the leg angle phi (hip midpoint -> soles, rad) and the torso's
+    speed v (m/s)."""
+    phi = push_law.leg_angle(0.5 * (s.hip_pos[0] + s.hip_pos[1]), s.sole_pos[0], s.sole_pos[1])
+    return phi, jnp.linalg.norm(s.torso_com_vel[1:])
+
+
 def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx, dt) -> ControllerState:
     """Advance the phase machine one control tick (pure; every branch is a ``jnp.where``)."""
     lead = st.stance
@@ -77,8 +84,7 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     v_a = (s.torso_com[1] - st.y_step) / dt_step
     v_d = vd_sum / dt_step
     e_new = v_d - v_a
-    phi = push_law.leg_angle(0.5 * (s.hip_pos[0] + s.hip_pos[1]), s.sole_pos[0], s.sole_pos[1])
-    v_now = jnp.linalg.norm(s.torso_com_vel[1:])
+    phi, v_now = eq5_inputs(s)
     f_next, capped = push_law.push_force_at_touchdown(
         st.f_push, e_new, st.e1, p.k1, p.k2, p.f_min, phi, v_now, idx.total_mass, idx.leg_length)
     length = jnp.abs(s.heel_pos[other][1] - s.heel_pos[lead][1])

@@ -59,7 +59,7 @@ def lateral_cut_direction(direction, cut):
     """Push direction with the share ``cut`` in [0, 1] of its lateral (world X) part removed and
     renormalised (ours, ``push_lateral_cut``; 1: in the sagittal Y-Z plane); 0: eq. (6)'s unchanged."""
     c = jnp.clip(cut, 0.0, 1.0)
-    d = direction * jnp.array([1.0, 1.0, 1.0]).at[0].add(-c)
+    d = jnp.asarray(direction).at[..., 0].multiply(1.0 - c)
     d = d / jnp.maximum(jnp.linalg.norm(d, axis=-1, keepdims=True), 1e-6)
     return jnp.where(c > 0.0, d, direction)
 

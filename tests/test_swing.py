@@ -418,3 +418,52 @@ def test_uncross_width_holds_only_a_sole_across_the_stance_sole():
                                   (np.float32(1.0), narrow, held)):
             out = np.asarray(swing.uncross_behind(t, sole, stance, side, wmin, back, True, x_land, start))
             np.testing.assert_array_equal(out, want)
+
+
+def _apex_over_next_heel(v0, y0, h, length, dt=1e-5, t_max=6.0):
+    """Integrate a linear inverted pendulum about the stance pivot (y'' = g/h y) until the mass
+    centre is half a step ahead of it (a symmetric touchdown), then about the next heel a step
+    ahead until the mass centre passes over it: the speed there, m/s, or 0 if it falls back."""
+    g = 9.81
+    y, v = y0, v0
+    pivot_next = False
+    for _ in range(int(t_max / dt)):
+        v += g / h * y * dt
+        y += v * dt
+        if not pivot_next and y >= 0.5 * length:
+            y -= length  # now ahead of the next heel
+            pivot_next = True
+        if pivot_next and y >= 0.0:
+            return v
+        if v <= 0.0:
+            return 0.0
+    return 0.0
+
+
+def test_stall_widening_follows_the_integrated_pendulums_speed_over_the_next_heel():
+    """stall_widen = w: the extra width is w (1 - v_next / v_stall) clipped to [0, w], where v_next
+    is the speed over the next heel that the integrated pendulum gives for a symmetric stance
+    (touchdown halfway between the feet), whatever the step length; 0 (exactly) when off;
+    landing_point moves the lateral target out by it, toward the swing side."""
+    r = np.random.default_rng(5)
+    h, w, v_stall = 0.8, 0.1, 0.25
+    seen_partial = seen_full = 0
+    for _ in range(16):
+        y0 = float(r.uniform(-0.12, 0.12))
+        v0 = float(r.uniform(0.1, 0.7))
+        length = float(r.uniform(0.3, 0.4))
+        v_next = _apex_over_next_heel(v0, y0, h, length)
+        want = w * min(max(1.0 - v_next / v_stall, 0.0), 1.0)
+        got = float(swing.stall_widening(v0, y0, h, w, v_stall))
+        assert got == pytest.approx(want, abs=2e-3), (v0, y0, length, v_next)
+        seen_partial += 0.0 < want < w
+        seen_full += want == w
+    assert seen_partial and seen_full  # the draws cover the ramp and the full widening
+    assert float(swing.stall_widening(0.1, 0.1, h, 0.0, v_stall)) == 0.0  # off
+    p = to_params(ControllerConfig(step_width_min=-1.0, step_width_max=1.0))
+    com, vel = jnp.array([0.02, 1.0, 0.85]), jnp.array([0.1, 0.3, 0.0])
+    for side in (-1.0, 1.0):
+        x0, y0_ = swing.landing_point(com, vel, 0.3, 0.3, 0.3, side, 0.0, p, 0.05, 0.9)
+        x1, y1_ = swing.landing_point(com, vel, 0.3, 0.3, 0.3, side, 0.0, p, 0.05, 0.9, 0.07)
+        assert side * (float(x1) - float(x0)) == pytest.approx(0.07, abs=1e-6)
+        assert float(y1_) == float(y0_)

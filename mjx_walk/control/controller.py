@@ -67,6 +67,7 @@ class Tick:
     q_hold: jax.Array  # (nu,) standing pose (ControllerState.q_hold), rad
     rocker_offset: jax.Array  # two-point foot's extra toe-up now (rocker_offset, ramped in over the first steps), rad
     mu_share: jax.Array  # mu_adapt: the friction the yaw cap assumes, share of the model's mu (ControllerState.mu_share)
+    widen: jax.Array  # stall_widen: extra lateral landing offset of a step the pendulum will stall on (swing.stall_widening), m
 
 
 def _pd(kp, kd, q_d, q, qd):
@@ -116,7 +117,7 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     v_meas = s.torso_com_vel[1]
     x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, k.length, v_meas, k.v_target,
                                          k.side_sign, roll_pel, p, s.sole_pos[lead][0],
-                                         s.heel_pos[lead][1] + idx.heel_to_ankle)
+                                         s.heel_pos[lead][1] + idx.heel_to_ankle, k.widen)
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(k.s_swing, k.swing_p0, x_land, y_land, ground, idx.ankle_height,
                                 p.swing_height, p.swing_xy_end, k.reach)
@@ -378,6 +379,10 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3), t=t, q_hold=st.q_hold,
         rocker_offset=p.rocker_offset * jnp.clip(st.step / jnp.maximum(p.rocker_ramp_steps, 1e-6), 0.0, 1.0),
         mu_share=st.mu_share,
+        # stall_widen (ours): not on the manual start's steps (step 0), as push_stall_floor
+        widen=jnp.where(st.step > 0, swing.stall_widening(
+            s.torso_com_vel[1], s.torso_com[1] - s.heel_pos[lead][1], s.torso_com[2] - s.heel_pos[lead][2],
+            p.stall_widen, p.widen_speed), 0.0),
     )
     tau = jnp.zeros(idx.nu)
     for law in LIMB_LAWS:

@@ -87,6 +87,8 @@ class ControllerConfig:
     width_speed0: float = 1.0  # m/s: the target speed above which width_per_speed narrows the step
     k_capture: float = 1.0  # multiple of the LIP capture-point offset v*sqrt(h/g)
     k_roll_place: float = 0.3  # landing shift per rad of pelvis roll, m/rad
+    stall_widen: float = 0.0  # switch (not the paper's): > 0 lands the swing foot up to this much wider when the pendulum's orbital energy about the stance heel says the walker will stall behind the next heel (swing.stall_widening), so the long trailing-loaded push that follows leaves the lateral capture point inside the new stance sole, m (0: off)
+    widen_speed: float = 0.15  # stall_widen: the predicted apex speed over the next heel under which the landing widens (fully at 0), m/s
     step_width_min: float = 0.0  # lateral distance swing-to-stance sole kept within [min, max], m
     step_width_max: float = 0.35
     # Stance ankle: pitch near passive, roll regulates the centre of pressure.

@@ -24,6 +24,12 @@ def step_length(v_avg, l0, gain, l_max=0.8):
     return jnp.clip(l0 + gain * v_avg, STEP_FLOOR, jnp.maximum(l_max, STEP_FLOOR))
 
 
+def orbital_energy(v, y, height):
+    """The linear inverted pendulum's orbital energy about its pivot, v^2 - (g/h) y^2, m^2/s^2
+    (``v`` forward speed m/s, ``y`` mass centre ahead of the pivot m, ``height`` above it m, floored at 0.3)."""
+    return v * v - G / jnp.maximum(height, 0.3) * y * y
+
+
 def apex_speed(v, y, height):
     """Sagittal speed the mass centre will have over the stance foot, from the pendulum's orbital
     energy v^2 - (g/h) y^2 (conserved by a linear inverted pendulum, and to first order in y/h by a
@@ -34,8 +40,7 @@ def apex_speed(v, y, height):
     ``v``: forward speed (m/s); ``y``: mass centre ahead of the stance pivot (m, < 0 behind);
     ``height``: above the pivot (m).
     """
-    e = v * v - G / jnp.maximum(height, 0.3) * y * y
-    before = jnp.sqrt(jnp.maximum(e, 0.0))  # 0 when it will not get over (e <= 0)
+    before = jnp.sqrt(jnp.maximum(orbital_energy(v, y, height), 0.0))  # 0 when it will not get over (e <= 0)
     return jnp.where(v > 0.0, jnp.where(y >= 0.0, v, before), 0.0)
 
 
@@ -77,7 +82,24 @@ def step_width_at(p, v_target):
     return p.step_width - cut
 
 
-def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None, stance_ankle_y=None):
+def stall_widening(v, y, height, widen, v_stall):
+    """Extra lateral landing offset for a step the pendulum will stall on (ours, ``stall_widen``), m.
+
+    The orbital energy about the stance pivot, v^2 - (g/h) y^2 (``v`` forward speed m/s, ``y``
+    mass centre ahead of the pivot m, ``height`` above it m), is also the squared apex speed over
+    the next heel of a symmetric stance (the pendulum's energy at a touchdown halfway between the
+    feet). While its root is under ``v_stall`` (m/s) the walker will stall behind the next heel,
+    and the long, trailing-loaded push that follows carries the mass centre sideways past the new
+    stance sole; the landing then moves out by up to ``widen`` (m), linearly in the shortfall.
+    0: no widening (bitwise).
+    """
+    v_next = jnp.sqrt(jnp.maximum(orbital_energy(v, y, height), 0.0))
+    share = jnp.clip(1.0 - v_next / jnp.maximum(v_stall, 1e-6), 0.0, 1.0)
+    return jnp.where(widen > 0.0, widen * share, 0.0)
+
+
+def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None, stance_ankle_y=None,
+                  extra_width=0.0):
     """Sagittal and lateral landing target of the swing ankle (world X, Y), m.
 
     Y: one step length ahead of the stance ankle (``stance_ankle_y``: the heel-to-heel step is
@@ -87,8 +109,8 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     for k = 1: for k < 1 the pendulum gets over the new foot), not nearer the stance ankle than
     the law's floor.
     X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width
-    (``step_width_at``) to the swing side, plus a shift along the pelvis roll read by the
-    orientation sensor; the lateral distance to the stance sole is clipped to
+    (``step_width_at``, plus ``extra_width`` m: ``stall_widening``) to the swing side, plus a shift
+    along the pelvis roll read by the orientation sensor; the lateral distance to the stance sole is clipped to
     [step_width_min, step_width_max].
     """
     h = jnp.maximum(com[2], 0.3)
@@ -100,6 +122,7 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
         y = jnp.where(p.step_capture > 0.0, jnp.minimum(y, y_cap), y)
     x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * step_width_at(p, v_target)
          - p.k_roll_place * roll)
+    x = x + side_sign * extra_width
     if stance_x is not None:  # keep the feet apart (no crossing) and the stance within reach
         w = jnp.clip(side_sign * (x - stance_x), p.step_width_min, p.step_width_max)
         x = stance_x + side_sign * w

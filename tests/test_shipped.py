@@ -293,3 +293,16 @@ def test_tuned_push_bar_floor_is_tuned_push_bar_lean_with_the_stalled_push_raise
     for k in ("push_stall_floor", "push_stall_speed"):
         floor["controller"][k] = lean["controller"][k]
     assert floor == lean
+
+
+def test_tuned_push_bar_reach_is_tuned_push_bar_floor_with_the_reach_only():
+    """configs/tuned_push_bar_reach.toml is tuned_push_bar_floor with swing_reach on (0.6 m per rad
+    of TAR past the landing TAR, a switch that is off in paper.toml); every other value equal."""
+    from mjx_walk import configio
+
+    floor, reach, paper = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                           for n in ("tuned_push_bar_floor", "tuned_push_bar_reach", "paper"))
+    assert floor["controller"]["swing_reach"] == paper["controller"]["swing_reach"] == 0.0
+    assert reach["controller"]["swing_reach"] == 0.6
+    reach["controller"]["swing_reach"] = floor["controller"]["swing_reach"]
+    assert reach == floor

@@ -237,6 +237,12 @@ def test_reach_depth_starts_where_the_swing_phase_ends():
         else:
             assert s == 1.0
             assert depth == pytest.approx(k * (raw - 1.0) * max(span, sweep), rel=1e-4, abs=1e-7)
+        # reach_dead d: the reach starts d rad of TAR past the sweep's end; 0 is the law above, bit for bit
+        d = rng.uniform(0.0, 0.2)
+        past = max(raw - 1.0, 0.0) * max(span, sweep)  # rad of TAR past the sweep's end
+        assert float(swing.reach_depth(tar_now, tar0, tar_land, sweep, k, d)) == pytest.approx(
+            k * max(past - d, 0.0), rel=1e-4, abs=1e-7)
+        assert float(swing.reach_depth(tar_now, tar0, tar_land, sweep, k, 0.0)) == depth
     z0 = swing.swing_target(1.0, jnp.zeros(3), 0.0, 0.3, 0.0, 0.07, 0.08)
     z1 = swing.swing_target(1.0, jnp.zeros(3), 0.0, 0.3, 0.0, 0.07, 0.08, reach=0.02)
     assert float(z0[2]) == pytest.approx(0.06) and float(z1[2] - z0[2]) == pytest.approx(-0.02)

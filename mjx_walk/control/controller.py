@@ -369,7 +369,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         tar=tar_lead, length=length, tar_land=tar_land,
         s_swing=jnp.where(in_double, 0.0, swing_phase(p, st, tar_lead, tar_land, t)),
         reach=jnp.where(in_double, 0.0, swing.reach_depth(tar_lead, st.swing_tar0, tar_land, p.swing_min_sweep,
-                                                          p.swing_reach)),
+                                                          p.swing_reach, p.reach_dead)),
         f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, stalled_push_force(p, st, s, lead, idx), 0.0), direction=direction,
         side_sign=jnp.where(other == 0, -1.0, 1.0),
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),

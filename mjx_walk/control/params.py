@@ -76,6 +76,7 @@ class ControllerConfig:
     swing_min_sweep: float = 0.12  # smallest TAR range one swing sweeps (lift-off to landing), rad
     swing_xy_end: float = 0.8  # swing phase s at which the foot is over its landing point (<= 1)
     swing_reach: float = 0.0  # once the swing phase has ended (s = 1) without touchdown, the ankle target goes on down by this much per rad of TAR past the landing TAR, m/rad (0: off, the target stays 1 cm below the floor)
+    reach_dead: float = 0.0  # swing_reach: the reach starts only this far past the landing TAR, so a landing that is a little late (the top of the range) does not push the foot down, rad (0: at the landing TAR)
     swing_width_min: float = 0.0  # while the feet overlap fore-aft, the swing ankle target at least this far to the swing side of the stance sole, m (0: off)
     uncross_behind: float = 0.0  # switch (not the paper's): > 0.5 holds the swing ankle target a foot length + uncross_back behind the stance sole, and out at the landing point's lateral position, while the swing sole, behind it, is less than swing_width_min to its own side and the landing point is not (a foot that lifts off across the stance foot comes round behind it)
     uncross_width: float = 1.0  # uncross_behind's hold only while the swing sole is less than min(swing_width_min, this) to its own side, m (1: swing_width_min, as before, bit for bit; 0: only a sole across the stance sole, not a narrow one)
@@ -166,6 +167,8 @@ class ControllerConfig:
             raise ValueError(f"swing_hurry_time must be 0 (off) or >= 0.1 s (a swing cannot land sooner), got {self.swing_hurry_time}")
         if self.swing_reach > 2.0:
             raise ValueError(f"swing_reach must be within [0, 2] m per rad of TAR, got {self.swing_reach}")
+        if not 0.0 <= self.reach_dead <= 0.5:
+            raise ValueError(f"reach_dead must be within [0, 0.5] rad of TAR, got {self.reach_dead}")
         if self.repush_tar > 0.3:
             raise ValueError(f"repush_tar must be within [0, 0.3] rad, got {self.repush_tar}")
         if self.step_length_max < 0.05:

@@ -155,16 +155,17 @@ def swing_target(s, p0, x_land, y_land, ground_z, ankle_height, clearance, xy_en
     return jnp.stack([x, y, z])
 
 
-def reach_depth(tar_now, tar0, tar_land, min_sweep, reach_per_rad):
+def reach_depth(tar_now, tar0, tar_land, min_sweep, reach_per_rad, dead=0.0):
     """How far below its landing target a swing foot that has not touched down reaches (m, ours):
-    ``reach_per_rad`` (m/rad) per rad of TAR past the end of the swing's sweep (``swing_progress``).
+    ``reach_per_rad`` (m/rad) per rad of TAR past the end of the swing's sweep (``swing_progress``)
+    and past ``dead`` (rad, ``reach_dead``: a landing that is only a little late does not reach).
 
     The swing ends on TAR, not on contact: a leg shorter than the controller's model, or a floor
     lower than the stance foot's, leaves the foot hanging above the floor at s = 1 while the walker
     tips on over its stance foot. Reaching on along TAR keeps the phase variable the clock.
     """
     tar_end = tar0 + jnp.maximum(tar_land - tar0, min_sweep)
-    return reach_per_rad * jnp.maximum(tar_now - tar_end, 0.0)
+    return reach_per_rad * jnp.maximum(tar_now - tar_end - dead, 0.0)
 
 
 def passing_clearance(target, swing_sole, stance_sole, side_sign, width_min, overlap):

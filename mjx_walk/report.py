@@ -73,6 +73,29 @@ def groups(cols: dict, keys: list[str]) -> list[tuple[tuple, np.ndarray]]:
     return [(k, np.asarray(d[k])) for k in sorted(d)]
 
 
+def sweep_rows(out_dir) -> tuple[dict, dict]:
+    """``(manifest, rows as {column: list})`` of a sweep directory, for the scripts that compare
+    sweeps (scripts/compare_sweeps.py, push_curves.py); a ReportError when DIR is not one."""
+    from mjx_walk.sweep.store import NEEDS_REPORT, SweepError, SweepStore
+
+    store = SweepStore(out_dir)
+    try:
+        return store.manifest(NEEDS_REPORT), store.read_rows().to_pydict()
+    except SweepError as e:
+        raise ReportError(str(e)) from None
+
+
+def labelled_dirs(specs: list[str]) -> list[tuple[str, str]]:
+    """``LABEL=DIR`` arguments as ``(label, dir)`` pairs; a ReportError names one without a DIR."""
+    out = []
+    for spec in specs:
+        label, _, d = spec.partition("=")
+        if not d:
+            raise ReportError(f"{spec!r}: give LABEL=DIR")
+        out.append((label, d))
+    return out
+
+
 def _py(v):
     return v.item() if isinstance(v, np.generic) else v
 

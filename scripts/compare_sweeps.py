@@ -10,23 +10,18 @@ largest per-step speed error in the steady window (speed_err_max), median over t
 from __future__ import annotations
 
 import argparse
-import json
-import os
-
 import numpy as np
 
 from mjx_walk import plots
-from mjx_walk.report import groups
-from mjx_walk.sweep.store import read_rows
+from mjx_walk.report import ReportError, groups, labelled_dirs, sweep_rows
 
 
 def one_axis_curve(d: str):
     """(axis name, values, share up, worst-step median %, walkers per value) of one sweep dir."""
-    axes = json.load(open(os.path.join(d, "manifest.json")))["axes"]
-    names = [a["name"] if isinstance(a, dict) else a for a in axes]
+    man, cols = sweep_rows(d)
+    names = list(man["axes"])
     if len(names) != 1:
         raise SystemExit(f"{d}: {len(names)} axes; this plot takes one-axis sweeps")
-    cols = read_rows(d).to_pydict()
     xs, up, worst, n = [], [], [], []
     for (x,), idx in groups(cols, names):
         ok = [i for i in idx if not cols["fell"][i] and not cols["diverged"][i]]
@@ -45,10 +40,7 @@ def main() -> None:
     fig = plots.new_figure(8.0, 3.2)
     ax1, ax2 = fig.subplots(1, 2)
     name = None
-    for spec in a.runs:
-        label, _, d = spec.partition("=")
-        if not d:
-            raise SystemExit(f"{spec!r}: give LABEL=DIR")
+    for label, d in labelled_dirs(a.runs):
         nm, xs, up, worst, n = one_axis_curve(d)
         if name is not None and nm != name:
             raise SystemExit(f"{d} sweeps {nm}, the others {name}")
@@ -68,4 +60,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except ReportError as e:  # not a sweep directory, or no LABEL=DIR
+        raise SystemExit(f"{e}") from None

@@ -11,14 +11,10 @@ the share that neither fell nor diverged. Prints one table row per direction and
 from __future__ import annotations
 
 import argparse
-import json
-import os
-
 import numpy as np
 
 from mjx_walk import plots
-from mjx_walk.report import groups
-from mjx_walk.sweep.store import read_rows
+from mjx_walk.report import ReportError, groups, labelled_dirs, sweep_rows
 
 DIRECTIONS = {0.0: "forward", 90.0: "right", 180.0: "backward", 270.0: "left"}
 AXES = ("scenario.push.magnitude", "scenario.push.angle")
@@ -26,13 +22,11 @@ AXES = ("scenario.push.magnitude", "scenario.push.angle")
 
 def push_curves(d: str):
     """{angle deg: (impulses N s, share up, walkers per impulse)} of one push sweep dir."""
-    man = json.load(open(os.path.join(d, "manifest.json")))
-    names = [a["name"] if isinstance(a, dict) else a for a in man["axes"]]
-    missing = [a for a in AXES if a not in names]
+    man, cols = sweep_rows(d)
+    missing = [a for a in AXES if a not in man["axes"]]
     if missing:
         raise SystemExit(f"{d}: no {', '.join(missing)} axis; this plot takes push sweeps")
     duration = float(man["spec"]["settings"].get("scenario.push.duration", 0.1))
-    cols = read_rows(d).to_pydict()
     out: dict[float, tuple] = {}
     for (mag, ang), idx in groups(cols, list(AXES)):
         up = [not cols["fell"][i] and not cols["diverged"][i] for i in idx]
@@ -46,12 +40,7 @@ def main() -> None:
     ap.add_argument("runs", nargs="+", metavar="LABEL=DIR")
     ap.add_argument("--title", default="")
     a = ap.parse_args()
-    curves = []
-    for spec in a.runs:
-        label, _, d = spec.partition("=")
-        if not d:
-            raise SystemExit(f"{spec!r}: give LABEL=DIR")
-        curves.append((label, push_curves(d)))
+    curves = [(label, push_curves(d)) for label, d in labelled_dirs(a.runs)]
     angles = sorted({ang for _, c in curves for ang in c})
     fig = plots.new_figure(3.0 * len(angles), 3.0)
     axs = np.atleast_1d(fig.subplots(1, len(angles), sharey=True))
@@ -74,4 +63,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except ReportError as e:  # not a sweep directory, or no LABEL=DIR
+        raise SystemExit(f"{e}") from None

@@ -170,3 +170,22 @@ def test_a_duplicate_chunk_is_not_counted_twice(tmp_path, capsys):
     assert "chunk-00003.parquet.bak.parquet: duplicate: walkers 12-15 (4) already read from chunk-00003.parquet" in cap.err
     assert _best(out) == clean  # same ranking, same counts per point
     assert sweep.read_rows(out).num_rows == 24
+
+
+def test_sweep_rows_and_labelled_dirs_for_the_comparison_scripts(tmp_path, parquet_cols):
+    """sweep_rows gives a committed sweep's checked manifest and the rows pyarrow reads straight
+    from its chunks, and refuses a directory that is not a sweep's; labelled_dirs splits
+    LABEL=DIR (a DIR may hold '=') and refuses an argument without one."""
+    from pathlib import Path
+
+    from mjx_walk.report import ReportError, labelled_dirs, sweep_rows
+
+    d = Path(__file__).resolve().parents[1] / "docs" / "results" / "robust_gpu_20261223" / "robust_slope_tuned"
+    man, cols = sweep_rows(d)
+    assert man["axes"] == ["scenario.variation.slope"]
+    assert cols == parquet_cols(d)
+    with pytest.raises(ReportError, match="manifest"):
+        sweep_rows(tmp_path)
+    assert labelled_dirs(["a=runs/x", "b=runs/y=2"]) == [("a", "runs/x"), ("b", "runs/y=2")]
+    with pytest.raises(ReportError, match="LABEL=DIR"):
+        labelled_dirs(["runs/x"])

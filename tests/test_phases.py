@@ -240,6 +240,47 @@ def test_stall_repush_puts_the_swing_foot_down_and_pushes_from_it_on_the_same_st
     assert int(st.phase) == SSP_HEEL and int(st.stance) == 0 and not bool(st.reland)
 
 
+def test_stall_step_makes_the_stalled_swing_a_backward_step_that_becomes_the_stance(idx):
+    """stall_step: the stall of stall_repush (numbers worked out there: v^2 = 0.04 < g/h y^2 =
+    0.0934) latches reland; the swing (right) foot's contact is then a step: the stance passes to
+    it, a step is counted, the double support that follows does not push (push_cause unchanged),
+    and f(i) is kept while the stalled step's speed measure closes (v_a from the bookkeeping,
+    numbers below; e(i-1) = v_d - v_a for eq. (3)'s next difference). The old stance foot's
+    lift-off then starts SSP_HEEL on the new stance with back_step set, which the next touchdown
+    clears. Needs repush_back > 0 (refused by name otherwise)."""
+    slow = dict(torso_com=[0.0, 0.0, 1.05], torso_com_vel=[0.0, 0.2, 0.0], heel_force=[250.0, 0.0])
+    st0 = initial_state(100.0).replace(t_phase=jnp.float32(0.0), t_step=jnp.float32(0.0),
+                                       y_step=jnp.float32(-0.12), push_cause=jnp.asarray(PUSH_END_TAR, jnp.int32))
+    vd_sum = 0.7 * (0.4 - DT)
+    st0 = st0.replace(vd_sum=jnp.float32(vd_sum))
+    p = params(stall_step=1.0, repush_back=0.15, stall_speed=0.08, min_swing_time=0.15, f_contact=30.0)
+    st = run(p, st0, sensors(**slow), 0.3, idx)
+    assert int(st.phase) == SSP_HEEL and bool(st.reland) and int(st.stance) == 0 and int(st.step) == 0
+    down = sensors(**{**slow, "heel_force": [250.0, 60.0]})
+    st = run(p, st.replace(vd_sum=jnp.float32(vd_sum)), down, 0.4, idx, swing_s=0.3)
+    assert int(st.phase) == DSP and not bool(st.pushing) and int(st.stance) == 1
+    assert int(st.step) == 1 and bool(st.new_step) and bool(st.back_step) and not bool(st.reland)
+    assert int(st.push_cause) == PUSH_END_TAR and not bool(st.push_end)
+    assert float(st.f_push) == pytest.approx(100.0)
+    v_a = (0.0 - (-0.12)) / 0.4  # 0.3 m/s since the last touchdown
+    assert float(st.v_avg) == pytest.approx(v_a, rel=1e-4)
+    assert float(st.e1) == pytest.approx((vd_sum + 0.7 * DT) / 0.4 - v_a, rel=1e-4)
+    assert float(st.t_step) == pytest.approx(0.4) and float(st.y_step) == pytest.approx(0.0)
+    # the old stance (left) foot unloads: SSP_HEEL on the right leg, the back step still marked
+    up = sensors(**{**slow, "heel_force": [0.0, 250.0]})
+    st = run(p, st, up, 0.45, idx)
+    assert int(st.phase) == SSP_HEEL and int(st.stance) == 1 and bool(st.back_step)
+    # its touchdown (the left foot, past half its swing) is an ordinary step: back_step cleared
+    st = run(p, st, sensors(**{**slow, "heel_force": [60.0, 250.0]}), 0.7, idx, swing_s=0.8)
+    assert int(st.phase) == LIP and int(st.stance) == 0 and int(st.step) == 2 and not bool(st.back_step)
+    # stall_repush's own re-landing is unchanged by the new code path: the same stance, a push
+    rp = params(stall_repush=1.0, repush_back=0.15, stall_speed=0.08, min_swing_time=0.15, f_contact=30.0)
+    r = run(rp, run(rp, st0, sensors(**slow), 0.3, idx), down, 0.4, idx, swing_s=0.3)
+    assert int(r.stance) == 0 and bool(r.pushing) and int(r.step) == 0 and not bool(r.back_step)
+    with pytest.raises(ValueError, match="stall_step needs repush_back"):
+        ControllerConfig(stall_step=1.0).validate()
+
+
 def test_lateral_catch_lands_before_tar_says_so(idx):
     """lateral_catch: with the lateral capture point (x + vx sqrt(h/g)) past the stance sole toward
     the swing side by more than catch_offset, the swing is latched to land now; its contact is a

@@ -60,6 +60,7 @@ class Tick:
     in_double: jax.Array  # bool, LIP, DSP or standing
     reland: jax.Array  # bool, stall_repush: the swing foot goes back down where it is (SSP)
     catch: jax.Array  # bool, lateral_catch: the swing foot goes down now at the lateral landing point (SSP)
+    back_step: jax.Array  # bool, stall_step: this swing follows a backward step (SSP)
     v_target: jax.Array  # target speed now, m/s
     swing_p0: jax.Array  # (3,) swing ankle position at lift-off, m
     tau_sw_pcs: jax.Array  # (3,) eq. (16) torque on the torso (set by the torso law), N m
@@ -118,6 +119,9 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, k.length, v_meas, k.v_target,
                                          k.side_sign, roll_pel, p, s.sole_pos[lead][0],
                                          s.heel_pos[lead][1] + idx.heel_to_ankle, k.widen)
+    # stall_step: after a backward step the old stance foot lands at least half a step ahead of
+    # the mass centre (land_from_com's point), not one step ahead of the stance ankle behind it
+    y_land = jnp.where(k.back_step, jnp.maximum(y_land, s.com[1] + 0.5 * k.length), y_land)
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(k.s_swing, k.swing_p0, x_land, y_land, ground, idx.ankle_height,
                                 p.swing_height, p.swing_xy_end, k.reach)
@@ -375,7 +379,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
         r_tor_d=euler_zmyx_matrix(0.0, 0.0, -posture.torso_lean(v_target, p.torso_pitch, p.lean_per_speed,
                                                                       p.lean_speed0)), in_double=in_double,
-        reland=st.reland & ~in_double, catch=st.catch & ~in_double,
+        reland=st.reland & ~in_double, catch=st.catch & ~in_double, back_step=st.back_step & ~in_double,
         v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3), t=t, q_hold=st.q_hold,
         rocker_offset=p.rocker_offset * jnp.clip(st.step / jnp.maximum(p.rocker_ramp_steps, 1e-6), 0.0, 1.0),
         mu_share=st.mu_share,

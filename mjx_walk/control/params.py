@@ -67,6 +67,7 @@ class ControllerConfig:
     stall_speed: float = 0.08  # stall_repush: apex speed below which the single support has stalled, m/s
     repush_tar: float = 0.04  # stall_repush: the re-push runs until TAR over the stance heel reaches this, rad
     repush_eq3: float = 0.0  # stall_repush: > 0.5 makes the re-landing close a step for eq. (3) (the push force updated from the speed error since the last touchdown, as at a touchdown; not counted as a step), else the re-push keeps the last f(i)
+    stall_step: float = 0.0  # switch (not the paper's): > 0.5 makes a stalled single support (stall_speed, as stall_repush) a backward step: the swing foot goes down repush_back behind the mass centre and becomes the stance foot; the old stance foot lifts without a push and lands at least half a step ahead of the mass centre, so the walker falls forward out of the stall instead of toppling sideways off one foot (needs repush_back > 0)
     repush_back: float = 0.0  # stall_repush: > 0 puts the swing foot down at least this far behind the mass centre (a backward step), so the re-push along P -> O (eq. 6) has a forward part, m (0: where the ankle is, the old law)
     lateral_catch: float = 0.0  # switch (not the paper's): > 0.5 lands the swing foot now, before TAR says so, when the lateral capture point runs past the stance sole toward the swing side by catch_offset
     catch_offset: float = 0.12  # lateral_catch: that distance, m
@@ -169,6 +170,9 @@ class ControllerConfig:
             raise ValueError(f"swing_reach must be within [0, 2] m per rad of TAR, got {self.swing_reach}")
         if not 0.0 <= self.reach_dead <= 0.5:
             raise ValueError(f"reach_dead must be within [0, 0.5] rad of TAR, got {self.reach_dead}")
+        if self.stall_step > 0.5 and self.repush_back <= 0.0:
+            raise ValueError("stall_step needs repush_back > 0 m (how far behind the mass centre its backward step lands), "
+                             f"got {self.repush_back}")
         if self.repush_tar > 0.3:
             raise ValueError(f"repush_tar must be within [0, 0.3] rad, got {self.repush_tar}")
         if self.step_length_max < 0.05:

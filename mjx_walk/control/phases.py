@@ -7,7 +7,9 @@ phase variable) or the trailing foot lifts off (timer
 ``push_max_time`` only as a guard), then lifts -> its lift-off starts the SSP on the other leg.
 STAND (standing still before the manual start) ends into a pushing DSP at ``start_time``.
 With the ``stall_repush`` switch (ours, off in the paper's configs) a stalled single support
-puts the swing foot back down and re-enters that pushing DSP on the same stance; with
+puts the swing foot back down and re-enters that pushing DSP on the same stance (with
+``stall_step`` it is a backward step instead: the re-landed foot becomes the stance, and the
+old stance foot lifts without a push); with
 ``lateral_catch`` (ours, off there too) the swing lands before TAR says so when the lateral
 capture point runs past the stance foot.
 """
@@ -56,12 +58,17 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     # stall_repush (not the paper's): the pendulum will not carry the walker over the stance heel
     # (apex speed under stall_speed, mass centre still behind the heel), so the swing foot goes
     # back down where it is; its contact starts a push from it again, the stance unchanged.
-    on_stall = p.stall_repush > 0.5
+    # stall_step (not the paper's): the same stall makes a backward step instead (see step_back).
+    on_stall = (p.stall_repush > 0.5) | (p.stall_step > 0.5)
     y_heel = s.torso_com[1] - s.heel_pos[lead][1]
     v_apex = swing_law.apex_speed(s.torso_com_vel[1], y_heel, s.torso_com[2] - s.heel_pos[lead][2])
     stall = on_stall & in_ssp & ~st.reland & (t_in > p.min_swing_time) & (y_heel < 0.0) & (v_apex < p.stall_speed)
     reland = st.reland | stall
     relanded = on_stall & in_ssp & st.reland & (f_other > p.f_contact)
+    # stall_step: the re-landed foot (repush_back behind the mass centre) becomes the stance foot;
+    # the double support that follows does not push, and the old stance foot lifts out of it.
+    step_back = relanded & (p.stall_step > 0.5)
+    re_push = relanded & ~step_back
     # lateral_catch (not the paper's): the lateral capture point (the landing law's) has run past
     # the stance sole toward the swing side by catch_offset: the swing foot lands now (a step).
     cp_off = lateral_capture_offset(s, lead)
@@ -79,7 +86,11 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
 
     # Step bookkeeping at touchdown: average speed, then eq. (3) with the eq. (5) cap (push.py);
     # with repush_eq3 a stall_repush re-landing closes a step for eq. (3) too (not counted as a step).
-    eq3 = touchdown | (relanded & (p.repush_eq3 > 0.5))
+    # A backward step (stall_step) keeps f(i): it closes the stalled step's speed measure (v_a,
+    # e(i-1) for eq. (3)'s next difference) without the eq. (3) update, whose jump after the stall
+    # launched the next push past the leading foot's load (a flight phase, traced).
+    eq3 = touchdown | (re_push & (p.repush_eq3 > 0.5))
+    closed = eq3 | step_back
     dt_step = jnp.maximum(t - st.t_step, 1e-3)
     v_a = (s.torso_com[1] - st.y_step) / dt_step
     v_d = vd_sum / dt_step
@@ -123,10 +134,11 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     phase = jnp.where(touchdown, LIP, phase)
     phase = jnp.where(lip_done | start | relanded, DSP, phase)
     phase = jnp.where(liftoff, SSP_HEEL, phase)
-    stance = jnp.where(touchdown, other, lead)
+    stance = jnp.where(touchdown | step_back, other, lead)
     changed = touchdown | lip_done | liftoff | start | relanded
-    # Pushing flag: on when DSP starts, off at push_stop.
-    pushing = jnp.where(lip_done | start | relanded, True, jnp.where(push_stop, False, st.pushing))
+    # Pushing flag: on when DSP starts (not after a backward step), off at push_stop.
+    pushing = jnp.where(lip_done | start | re_push, True,
+                        jnp.where(push_stop | step_back, False, st.pushing))
     # Standing test: DSP held, nothing pushes, nothing lifts.
     stand = p.stand_only > 0.5
     phase = jnp.where(stand, DSP, phase)
@@ -141,31 +153,32 @@ def update_phase(p, st: ControllerState, s, t, v_target, tar_lead, swing_s, idx,
     # cause without its end flag in the chunked rollout (the metrics missed that push, the
     # frames showed it; tests/test_metrics.py), which a tick-by-tick run did not.
     push_cause = jax.lax.optimization_barrier(jnp.where(
-        push_stop, cause, jnp.where(lip_done | start | relanded, PUSH_RUNNING, st.push_cause)).astype(jnp.int32))
+        push_stop, cause, jnp.where(lip_done | start | re_push, PUSH_RUNNING, st.push_cause)).astype(jnp.int32))
     push_end = (st.push_cause == PUSH_RUNNING) & (push_cause != PUSH_RUNNING)
     return st.replace(
         phase=phase.astype(jnp.int32), stance=stance.astype(jnp.int32),
-        step=st.step + touchdown.astype(jnp.int32),
+        step=st.step + (touchdown | step_back).astype(jnp.int32),
         t_phase=jnp.where(changed, t, st.t_phase),
-        t_step=jnp.where(eq3 | start, t, st.t_step),
-        y_step=jnp.where(eq3 | start, s.torso_com[1], st.y_step),
+        t_step=jnp.where(closed | start, t, st.t_step),
+        y_step=jnp.where(closed | start, s.torso_com[1], st.y_step),
         pushing=pushing,
         f_push=jnp.where(eq3, f_next, st.f_push),
-        e1=jnp.where(eq3, e_new, st.e1),
-        v_avg=jnp.where(eq3, v_a, st.v_avg),
-        vd_sum=jnp.where(eq3 | start, 0.0, vd_sum),
-        vd_step=jnp.where(eq3, v_d, st.vd_step),
-        step_length=jnp.where(touchdown, length, st.step_length),
+        e1=jnp.where(closed, e_new, st.e1),
+        v_avg=jnp.where(closed, v_a, st.v_avg),
+        vd_sum=jnp.where(closed | start, 0.0, vd_sum),
+        vd_step=jnp.where(closed, v_d, st.vd_step),
+        step_length=jnp.where(touchdown | step_back, length, st.step_length),
         cap_active=jnp.where(eq3, capped, st.cap_active),
         lip_peak=jnp.where(touchdown, 0.0, jnp.where(in_lip, peak, st.lip_peak)),
         swing_tar0=jnp.where(liftoff, tar_lead, st.swing_tar0),
         swing_p0=jnp.where(liftoff, new_p0, st.swing_p0),
-        new_step=touchdown,
+        new_step=touchdown | step_back,
         push_cause=push_cause,
         push_end=push_end,
         push_time=jnp.where(push_end, t_in, st.push_time),
-        tar_push0=jnp.where(lip_done | start | relanded, tar_lead, st.tar_push0),
-        reland=reland & ~liftoff & ~stand,
+        tar_push0=jnp.where(lip_done | start | re_push, tar_lead, st.tar_push0),
+        reland=reland & ~liftoff & ~stand & ~step_back,
+        back_step=(st.back_step | step_back) & ~touchdown & ~stand,
         catch=catch & ~touchdown & ~stand,
         hurry=hurry & ~touchdown & ~stand,
     )

@@ -43,6 +43,7 @@ class ControllerState:
     push_time: jax.Array  # duration of the last finished push, s
     tar_push0: jax.Array  # TAR over the leading heel when the push began, rad
     reland: jax.Array  # bool, stall_repush: the swing foot is being put back down behind, then re-pushes
+    back_step: jax.Array  # bool, stall_step: this swing follows a backward step (lands at least half a step ahead of the mass centre)
     catch: jax.Array  # bool, lateral_catch: the swing foot is going down now at the lateral landing point (a step)
     hurry: jax.Array  # bool, swing_hurry_time: this swing runs on the clock too (the lateral capture point ran past hurry_offset)
     q_hold: jax.Array  # (nu,) standing pose held in STAND (stand_hold_kp > 0), joint angles, rad
@@ -64,7 +65,7 @@ def initial_state(f_init, t0=0.0, stance=0, phase=SSP_HEEL, q_hold=None) -> Cont
         v_avg=z, vd_sum=z, vd_step=z, step_length=z, cap_active=jnp.asarray(False), lip_peak=z,
         swing_tar0=z, swing_p0=jnp.zeros(3, jnp.float32), new_step=jnp.asarray(False),
         push_cause=jnp.asarray(PUSH_RUNNING, jnp.int32), push_end=jnp.asarray(False), push_time=z,
-        tar_push0=z, reland=jnp.asarray(False), catch=jnp.asarray(False), hurry=jnp.asarray(False),
+        tar_push0=z, reland=jnp.asarray(False), back_step=jnp.asarray(False), catch=jnp.asarray(False), hurry=jnp.asarray(False),
         q_hold=jnp.zeros(21, jnp.float32) if q_hold is None else jnp.asarray(q_hold, jnp.float32),
         yaw_td=z, slip_seen=jnp.asarray(False), mu_share=z + 1.0,
     )

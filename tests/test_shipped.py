@@ -306,3 +306,20 @@ def test_tuned_push_bar_reach_is_tuned_push_bar_floor_with_the_reach_only():
     assert reach["controller"]["swing_reach"] == 0.6
     reach["controller"]["swing_reach"] = floor["controller"]["swing_reach"]
     assert reach == floor
+
+
+def test_tuned_push_back_is_tuned_push_bar_reach_but_for_the_back_tunes_gains():
+    """configs/tuned_push_back.toml (the best of sweeps/tune_push_back.toml) equals its start,
+    tuned_push_bar_reach, but for that spec's gains, each moved and within the spec's [min, max]."""
+    from mjx_walk import configio, tune
+
+    spec = tune.load_tune_spec(ROOT / "sweeps/tune_push_back.toml")
+    start, best = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
+                   for n in ("tuned_push_bar_reach", "tuned_push_back"))
+    assert len(spec.gains) == 15
+    for g in spec.gains:
+        section, key = g.name.split(".")
+        assert g.lo <= best[section][key] <= g.hi, g.name
+        assert best[section][key] != start[section][key], g.name
+        best[section][key] = start[section][key]
+    assert best == start

@@ -216,20 +216,27 @@ def test_tuned_range_up_reach_is_tuned_range_up_cross_with_tuned_range_reachs_sw
     assert upc == upr
 
 
-def test_tuned_push_bar_differs_from_its_start_in_the_tuned_gains_only_each_within_its_range():
-    """configs/tuned_push_bar.toml (a tune's best) is tuned_range_up_cross, the base of
-    sweeps/tune_push_bar.toml, but for that spec's gains, each within the spec's [min, max]."""
+def _assert_tuned_gains_only(spec_name, start_name, best_name):
+    """The config ``best_name`` (a tune's best) is ``start_name`` but for the gains of the tune spec
+    ``spec_name``, each moved and within the spec's [min, max]; returns the spec."""
     from mjx_walk import configio, tune
 
-    spec = tune.load_tune_spec(ROOT / "sweeps/tune_push_bar.toml")
+    spec = tune.load_tune_spec(ROOT / f"sweeps/{spec_name}.toml")
     start, best = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
-                   for n in ("tuned_range_up_cross", "tuned_push_bar"))
+                   for n in (start_name, best_name))
     for g in spec.gains:
         section, key = g.name.split(".")
         assert g.lo <= best[section][key] <= g.hi, g.name
         assert best[section][key] != start[section][key], g.name
         best[section][key] = start[section][key]
     assert best == start
+    return spec
+
+
+def test_tuned_push_bar_differs_from_its_start_in_the_tuned_gains_only_each_within_its_range():
+    """configs/tuned_push_bar.toml (a tune's best) is tuned_range_up_cross, the base of
+    sweeps/tune_push_bar.toml, but for that spec's gains, each within the spec's [min, max]."""
+    _assert_tuned_gains_only("tune_push_bar", "tuned_range_up_cross", "tuned_push_bar")
 
 
 def test_tuned_push_bar_clear_is_tuned_push_bar_with_a_higher_arch_and_more_lean_only():
@@ -310,16 +317,6 @@ def test_tuned_push_bar_reach_is_tuned_push_bar_floor_with_the_reach_only():
 
 def test_tuned_push_back_is_tuned_push_bar_reach_but_for_the_back_tunes_gains():
     """configs/tuned_push_back.toml (the best of sweeps/tune_push_back.toml) equals its start,
-    tuned_push_bar_reach, but for that spec's gains, each moved and within the spec's [min, max]."""
-    from mjx_walk import configio, tune
-
-    spec = tune.load_tune_spec(ROOT / "sweeps/tune_push_back.toml")
-    start, best = (configio.to_dict(config.load(str(ROOT / f"configs/{n}.toml")))
-                   for n in ("tuned_push_bar_reach", "tuned_push_back"))
+    tuned_push_bar_reach, but for that spec's 15 gains, each moved and within the spec's [min, max]."""
+    spec = _assert_tuned_gains_only("tune_push_back", "tuned_push_bar_reach", "tuned_push_back")
     assert len(spec.gains) == 15
-    for g in spec.gains:
-        section, key = g.name.split(".")
-        assert g.lo <= best[section][key] <= g.hi, g.name
-        assert best[section][key] != start[section][key], g.name
-        best[section][key] = start[section][key]
-    assert best == start

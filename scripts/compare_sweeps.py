@@ -10,6 +10,7 @@ largest per-step speed error in the steady window (speed_err_max), median over t
 from __future__ import annotations
 
 import argparse
+
 import numpy as np
 
 from mjx_walk import plots

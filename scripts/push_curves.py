@@ -11,6 +11,7 @@ the share that neither fell nor diverged. Prints one table row per direction and
 from __future__ import annotations
 
 import argparse
+
 import numpy as np
 
 from mjx_walk import plots

@@ -359,6 +359,19 @@ def test_step_capture_lands_where_the_integrated_pendulum_gets_over():
     assert float(y_floor) == pytest.approx(ankle_y + swing.STEP_FLOOR)  # the law's floor, not behind it
 
 
+def test_landing_after_a_backward_step_is_at_least_half_a_step_ahead_of_the_mass_centre():
+    """stall_step's swing (``after_back_step``): with the stance ankle 0.25 m behind the mass
+    centre, the law's point (ankle + 0.2 m) lies behind it, so the landing moves to half a step
+    (0.1 m) ahead of it; a law point already farther ahead is kept, and off it is the law's."""
+    p = to_params(ControllerConfig(step_length0=0.2, step_length_gain=0.0))
+    com, vel = jnp.array([0.0, 0.5, 0.85]), jnp.array([0.0, 0.2, 0.0])
+    land = lambda ankle_y, back: float(swing.landing_point(com, vel, 0.2, 0.2, 0.2, 1.0, 0.0, p, 0.0, ankle_y,
+                                                           after_back_step=back)[1])
+    assert land(0.25, False) == pytest.approx(0.45)  # the law: ankle + L, behind the mass centre
+    assert land(0.25, True) == pytest.approx(0.6)  # mass centre + L / 2
+    assert land(0.5, True) == pytest.approx(0.7) == land(0.5, False)  # already ahead: unchanged
+
+
 def test_put_down_target_with_repush_back_is_a_backward_step_whose_push_points_forward():
     """A foot put down before TAR says so: at the lateral landing point, 1 cm below the floor,
     sagittally where the ankle is; with repush_back = d > 0 at least d behind the mass centre, so

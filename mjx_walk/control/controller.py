@@ -118,10 +118,7 @@ def swing_leg_law(p, s: Sensors, k: Tick, idx: RobotIndex, tau):
     v_meas = s.torso_com_vel[1]
     x_land, y_land = swing.landing_point(s.com, s.torso_com_vel, k.length, v_meas, k.v_target,
                                          k.side_sign, roll_pel, p, s.sole_pos[lead][0],
-                                         s.heel_pos[lead][1] + idx.heel_to_ankle, k.widen)
-    # stall_step: after a backward step the old stance foot lands at least half a step ahead of
-    # the mass centre (land_from_com's point), not one step ahead of the stance ankle behind it
-    y_land = jnp.where(k.back_step, jnp.maximum(y_land, s.com[1] + 0.5 * k.length), y_land)
+                                         s.heel_pos[lead][1] + idx.heel_to_ankle, k.widen, k.back_step)
     ground = s.sole_pos[lead][2]
     target = swing.swing_target(k.s_swing, k.swing_p0, x_land, y_land, ground, idx.ankle_height,
                                 p.swing_height, p.swing_xy_end, k.reach)

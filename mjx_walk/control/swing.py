@@ -99,7 +99,7 @@ def stall_widening(v, y, height, widen, v_stall):
 
 
 def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_x=None, stance_ankle_y=None,
-                  extra_width=0.0):
+                  extra_width=0.0, after_back_step=False):
     """Sagittal and lateral landing target of the swing ankle (world X, Y), m.
 
     Y: one step length ahead of the stance ankle (``stance_ankle_y``: the heel-to-heel step is
@@ -107,7 +107,8 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     plus ``k_speed_place`` x the speed error (a second speed loop, 0 in the paper's setting); with
     ``step_capture`` = k > 0 at most k v sqrt(h/g) ahead of the mass centre (the LIP capture point
     for k = 1: for k < 1 the pendulum gets over the new foot), not nearer the stance ankle than
-    the law's floor.
+    the law's floor. After a backward step (``after_back_step``, ``stall_step``: the stance ankle
+    is behind the mass centre) at least half a step ahead of the mass centre, land_from_com's point.
     X: the LIP capture point x + k_capture * vx * sqrt(h/g), plus the step width
     (``step_width_at``, plus ``extra_width`` m: ``stall_widening``) to the swing side, plus a shift
     along the pelvis roll read by the orientation sensor; the lateral distance to the stance sole is clipped to
@@ -120,6 +121,7 @@ def landing_point(com, com_vel, length, v, v_target, side_sign, roll, p, stance_
     if stance_ankle_y is not None:  # step_capture: short enough for the pendulum to get over it
         y_cap = jnp.maximum(com[1] + p.step_capture * com_vel[1] * jnp.sqrt(h / G), stance_ankle_y + STEP_FLOOR)
         y = jnp.where(p.step_capture > 0.0, jnp.minimum(y, y_cap), y)
+    y = jnp.where(after_back_step, jnp.maximum(y, y_com), y)
     x = (com[0] + p.k_capture * com_vel[0] * jnp.sqrt(h / G) + side_sign * step_width_at(p, v_target)
          - p.k_roll_place * roll)
     x = x + side_sign * extra_width

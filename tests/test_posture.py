@@ -1,6 +1,9 @@
 """Orientation laws (eq. 14-22) against numpy references."""
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from mjx_walk.control import posture
 
@@ -67,6 +70,37 @@ def test_torso_lean_schedule_and_its_direction():
         np.testing.assert_allclose(lean(v0 + 1e-6), pitch0, atol=1e-5)
     r_d = np.asarray(euler_zmyx_matrix(0.0, 0.0, -posture.torso_lean(1.3, 0.0, 0.4, 1.0)), np.float64)
     np.testing.assert_allclose(r_d, mujoco_rot(0.4 * 0.3), atol=1e-6)  # 0.12 rad at 0.3 m/s above
+
+
+def test_push_lean_band_slope_and_its_place_in_the_reference():
+    """``lean_per_push`` (ours): no lean at or below lean_push0 and none when off (0, bit for bit);
+    its slope in the band is lean_per_push (finite differences); it saturates at lean_push_max; and
+    the controller's eq. (11) reference adds it to the lean_per_speed schedule."""
+    from types import SimpleNamespace
+
+    from mjx_walk.control.controller import desired_lean
+    from mjx_walk.control.params import ControllerConfig
+
+    for _ in range(20):
+        per, f0, top = rng.uniform(5e-4, 5e-3), rng.uniform(100.0, 250.0), rng.uniform(0.05, 0.4)
+        lean = lambda f, k=per: float(posture.push_lean(np.float64(f), k, f0, top))
+        for f in rng.uniform(0.0, f0, size=5):
+            assert lean(f) == 0.0
+            assert lean(f + 500.0, 0.0) == 0.0  # off
+        f = f0 + rng.uniform(0.1, 0.9) * top / per  # inside the band
+        h = 0.5  # N (float32 arithmetic; the band edges are >= 1 N away)
+        np.testing.assert_allclose((lean(f + h) - lean(f - h)) / (2 * h), per, rtol=1e-3)
+        np.testing.assert_allclose(lean(f0 + 2.0 * top / per), top, rtol=1e-6)
+    p = ControllerConfig(lean_per_speed=0.4, lean_speed0=1.0, torso_pitch=0.02)
+    for f_push in (0.0, 150.0, 400.0):
+        st = SimpleNamespace(f_push=np.float32(f_push))
+        base = float(posture.torso_lean(np.float32(1.2), p.torso_pitch, p.lean_per_speed, p.lean_speed0))
+        assert float(desired_lean(p, st, np.float32(1.2))) == base  # off: the schedule, bit for bit
+        on = dataclasses.replace(p, lean_per_push=0.002, lean_push0=170.0, lean_push_max=0.3)
+        np.testing.assert_allclose(float(desired_lean(on, st, np.float32(1.2))),
+                                   base + min(max(0.002 * (f_push - 170.0), 0.0), 0.3), atol=1e-6)
+    with pytest.raises(ValueError, match="lean_push_max"):
+        ControllerConfig(lean_per_push=0.002, lean_push_max=0.7).validate()
 
 
 def mujoco_rot(theta):

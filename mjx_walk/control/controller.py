@@ -340,6 +340,15 @@ def friction_estimate(p, st: ControllerState, s: Sensors, dt):
     return st.replace(yaw_td=ref, slip_seen=seen | slip, mu_share=jnp.where(p.mu_adapt > 0.0, mu, st.mu_share))
 
 
+def desired_lean(p, st: ControllerState, v_target):
+    """Forward lean of the torso's reference, eq. (11), rad: upright in the paper; ours, the
+    ``lean_per_speed`` schedule on the target speed plus, with ``lean_per_push``, the lean for this
+    step's push magnitude f(i) (off: the schedule alone, bit for bit)."""
+    lean = posture.torso_lean(v_target, p.torso_pitch, p.lean_per_speed, p.lean_speed0)
+    return jnp.where(p.lean_per_push > 0.0,
+                     lean + posture.push_lean(st.f_push, p.lean_per_push, p.lean_push0, p.lean_push_max), lean)
+
+
 def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotIndex, dt):
     """One control tick of the paper's controller (pure)."""
     # Swing phase from TAR for the touchdown test, before the phase update.
@@ -374,8 +383,7 @@ def control_step(p, st: ControllerState, s: Sensors, t, v_target, idx: RobotInde
         f_lead=f_lead, f_des=jnp.where(pushing & lead_ok, stalled_push_force(p, st, s, lead, idx), 0.0), direction=direction,
         side_sign=jnp.where(other == 0, -1.0, 1.0),
         pelvis_euler=jnp.stack(euler_zmyx_angles(s.pelvis_R)),
-        r_tor_d=euler_zmyx_matrix(0.0, 0.0, -posture.torso_lean(v_target, p.torso_pitch, p.lean_per_speed,
-                                                                      p.lean_speed0)), in_double=in_double,
+        r_tor_d=euler_zmyx_matrix(0.0, 0.0, -desired_lean(p, st, v_target)), in_double=in_double,
         reland=st.reland & ~in_double, catch=st.catch & ~in_double, back_step=st.back_step & ~in_double,
         v_target=v_target, swing_p0=st.swing_p0, tau_sw_pcs=jnp.zeros(3), t=t, q_hold=st.q_hold,
         rocker_offset=p.rocker_offset * jnp.clip(st.step / jnp.maximum(p.rocker_ramp_steps, 1e-6), 0.0, 1.0),

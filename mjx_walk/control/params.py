@@ -38,6 +38,9 @@ class ControllerConfig:
     torso_pitch: float = 0.0  # desired forward lean of the torso, rad (0: upright, the paper's VI)
     lean_per_speed: float = 0.0  # switch (not the paper's): > 0 leans the torso forward by this much more per m/s of target speed above lean_speed0, rad s/m (0: off)
     lean_speed0: float = 1.0  # m/s: the target speed above which lean_per_speed leans the torso
+    lean_per_push: float = 0.0  # switch (not the paper's): > 0 leans the torso forward by this much more per N of the step's push magnitude f(i) (eq. 3) above lean_push0, up to lean_push_max, so a walker whose push climbs toward the eq. (5) cap (uphill: the push alone cannot lift it, traced) leans into the slope; the controller is told nothing of the ground, rad/N (0: off)
+    lean_push0: float = 170.0  # lean_per_push: f(i) above which the torso leans (level ground 0.4-1.2 m/s: f(i) 40-150 N on tuned_push_back), N
+    lean_push_max: float = 0.3  # lean_per_push: the most it adds to the lean, rad
     # Pelvis orientation at the stance hip, eq. (19)-(22).
     kp_pelvis: float = 500.0  # N m/rad
     kd_pelvis: float = 50.0  # N m s/rad
@@ -156,6 +159,8 @@ class ControllerConfig:
                              f"[-0.15, 0.15] m, got {self.stand_shift_side}, {self.stand_shift_ahead}")
         if self.stand_shift_time <= 0.0:
             raise ValueError(f"stand_shift_time must be > 0 s, got {self.stand_shift_time}")
+        if self.lean_push_max > 0.6:
+            raise ValueError(f"lean_push_max must be within [0, 0.6] rad, got {self.lean_push_max}")
         if self.push_tilt > 0.6:
             raise ValueError(f"push_tilt must be within [0, 0.6] rad (past that the push leaves any floor's friction cone), got {self.push_tilt}")
         if self.push_stall_floor > 1.0:

@@ -27,8 +27,9 @@ def torso_lean(v_target, pitch0, per_speed, speed0):
 
 def push_lean(f_push, per_push, f0, lean_max):
     """Forward lean added for the step's push magnitude, rad (ours, ``lean_per_push``): ``per_push``
-    (rad/N) per N of f(i) (eq. 3, N) above ``f0`` (N), within [0, ``lean_max``] (rad); 0 when off."""
-    return jnp.where(per_push > 0.0, jnp.clip(per_push * (f_push - f0), 0.0, lean_max), 0.0)
+    (rad/N) per N of f(i) (eq. 3, N) above ``f0`` (N), within [0, ``lean_max``] (rad); 0 for
+    ``per_push`` 0 (``controller.desired_lean`` leaves it out then, bit for bit)."""
+    return jnp.clip(per_push * (f_push - f0), 0.0, lean_max)
 
 
 def virtual_field_torque(k_vf, m_tor, torso_com, waist_pos):
